@@ -1,0 +1,262 @@
+"""The reference ICS checker: the plain, slow meaning of every verdict (SPEC §4-5).
+
+Nothing here calls the fast engine (:mod:`safety.checker`, :mod:`safety.maneuvers`,
+the predictions' own evaluation methods): the dynamics, the braking maneuvers,
+the evaluation of each prediction from its raw data, the distances to a trace,
+the wall extremes and the Lipschitz bound are written again, one scalar at a
+time, in plain Python, so that a bug in the fast engine cannot hide in both.
+The library's value types (``PointMass``, the predictions, ``WorldModel``,
+``Verdict``) are read only for their fields.
+
+Definitions (proved sound in ``proofs/THEOREMS.md``):
+
+* A maneuver's **trajectory** is the zero-order-hold sequence of (state,
+  control) periods of SPEC §4, integrated by eq. (4) of the paper.
+* Its **clearance bound** ``c(e)`` is the least of: for every sample interval
+  of length ``h = dt / substeps`` of the moving phase and every obstacle,
+  ``(d_a + d_b - L h)/2 - (r_A + r_i)`` with ``L`` = the larger endpoint robot
+  speed plus the obstacle's speed bound; for every obstacle, the exact distance
+  from the resting point to the obstacle's trace after the stop, minus
+  ``r_A + r_i``; the exact wall clearances of the path.
+* ``e`` is **certified** iff ``c(e) > margin``; ``s`` is in **ICS_E** iff no
+  maneuver of E(s) is certified.
+"""
+
+from __future__ import annotations
+
+import math
+
+from safety.checker import DEFAULT_MARGIN, DEFAULT_SUBSTEPS, Verdict
+from safety.errors import InvalidInputError
+from safety.maneuvers import BrakingManeuvers
+from safety.robot import PointMass
+from safety.world import LinearPrediction, PeriodicPrediction, SampledPrediction, WorldModel
+
+__all__ = ["ReferenceChecker", "Path", "RawObstacle"]
+
+INF = float("inf")
+REST_SNAP = 1e-12      # the dynamics' rest rule (SPEC §3.1 as fixed in docs/choices.md)
+SPEED_RTOL = 1e-9      # v_max slack
+
+
+# ---------------------------------------------------------------- geometry
+def _dist(ax: float, ay: float, bx: float, by: float) -> float:
+    return math.sqrt((ax - bx) ** 2 + (ay - by) ** 2)
+
+
+def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
+    ux, uy = bx - ax, by - ay
+    den = ux * ux + uy * uy
+    s = 0.0 if den == 0.0 else max(0.0, min(1.0, ((px - ax) * ux + (py - ay) * uy) / den))
+    return _dist(px, py, ax + s * ux, ay + s * uy)
+
+
+def _point_ray(px: float, py: float, ax: float, ay: float, vx: float, vy: float) -> float:
+    vv = vx * vx + vy * vy
+    s = 0.0 if vv == 0.0 else max(0.0, ((px - ax) * vx + (py - ay) * vy) / vv)
+    return _dist(px, py, ax + s * vx, ay + s * vy)
+
+
+# ---------------------------------------------------------------- predictions, from raw data
+class RawObstacle:
+    """One prediction re-read from its fields: position, speed bound, trace distance."""
+
+    def __init__(self, pred: object):
+        self.radius = float(pred.radius)  # type: ignore[attr-defined]
+        if isinstance(pred, LinearPrediction):
+            self.kind = "linear"
+            self.p = [float(x) for x in pred.position0]
+            self.v = [float(x) for x in pred.velocity]
+            self.w = math.sqrt(self.v[0] ** 2 + self.v[1] ** 2)
+        elif isinstance(pred, SampledPrediction):
+            self.kind = "sampled"
+            self.t = [float(x) for x in pred.times]
+            self.q = [(float(a), float(b)) for a, b in pred.samples]
+            self.v = [float(x) for x in pred.tail_velocity]
+            w = math.sqrt(self.v[0] ** 2 + self.v[1] ** 2)
+            for i in range(len(self.t) - 1):
+                seg = _dist(*self.q[i], *self.q[i + 1]) / (self.t[i + 1] - self.t[i])
+                w = max(w, seg)
+            self.w = w
+        elif isinstance(pred, PeriodicPrediction):
+            self.kind = "periodic"
+            self.q = [(float(a), float(b)) for a, b in pred.vertices]
+            self.q.append(self.q[0])
+            self.cum = [0.0]
+            for i in range(len(self.q) - 1):
+                self.cum.append(self.cum[-1] + _dist(*self.q[i], *self.q[i + 1]))
+            self.length = self.cum[-1]
+            self.speed = float(pred.speed)
+            self.phase = float(pred.phase)
+            self.w = self.speed
+        else:
+            raise InvalidInputError("world.obstacles[i]", pred, "a Linear, Sampled or Periodic prediction "
+                                    "(the reference checker reads only these)")
+
+    def at(self, t: float) -> tuple[float, float]:
+        if self.kind == "linear":
+            return (self.p[0] + self.v[0] * t, self.p[1] + self.v[1] * t)
+        if self.kind == "sampled":
+            tt, q = self.t, self.q
+            if t >= tt[-1]:
+                return (q[-1][0] + self.v[0] * (t - tt[-1]), q[-1][1] + self.v[1] * (t - tt[-1]))
+            i = 0
+            while tt[i + 1] < t:
+                i += 1
+            f = (t - tt[i]) / (tt[i + 1] - tt[i])
+            return (q[i][0] + f * (q[i + 1][0] - q[i][0]), q[i][1] + f * (q[i + 1][1] - q[i][1]))
+        s = math.fmod(self.phase + self.speed * t, self.length)
+        i = 0
+        while i < len(self.cum) - 2 and self.cum[i + 1] < s:
+            i += 1
+        seg = self.cum[i + 1] - self.cum[i]
+        f = 0.0 if seg == 0.0 else (s - self.cum[i]) / seg
+        q = self.q
+        return (q[i][0] + f * (q[i + 1][0] - q[i][0]), q[i][1] + f * (q[i + 1][1] - q[i][1]))
+
+    def trace_distance(self, px: float, py: float, t_start: float) -> float:
+        """Exact ``inf_{t >= t_start} |p - b(t)|``."""
+        if self.kind == "linear":
+            a = self.at(t_start)
+            return _point_ray(px, py, a[0], a[1], self.v[0], self.v[1])
+        if self.kind == "sampled":
+            tt, q = self.t, self.q
+            a = self.at(max(t_start, tt[-1]))
+            best = _point_ray(px, py, a[0], a[1], self.v[0], self.v[1])
+            for i in range(len(tt) - 1):
+                if tt[i + 1] > t_start:
+                    s = self.at(max(tt[i], t_start))
+                    best = min(best, _point_segment(px, py, s[0], s[1], q[i + 1][0], q[i + 1][1]))
+            return best
+        if self.speed == 0.0:
+            return _dist(px, py, *self.at(0.0))
+        return min(_point_segment(px, py, *self.q[i], *self.q[i + 1]) for i in range(len(self.q) - 1))
+
+
+# ---------------------------------------------------------------- robot paths
+class Path:
+    """A zero-order-hold path: ``periods[p] = (x, y, vx, vy, ux, uy)`` at the start of period p, then rest at ``end``."""
+
+    def __init__(self, robot: PointMass, state: tuple[float, float, float, float]):
+        self.dt = float(robot.dt)
+        self.periods: list[tuple[float, float, float, float, float, float]] = []
+        self.end = tuple(float(x) for x in state)
+
+    def push(self, ux: float, uy: float) -> None:
+        x, y, vx, vy = self.end
+        dt = self.dt
+        nx = x + vx * dt + 0.5 * ux * dt * dt
+        ny = y + vy * dt + 0.5 * uy * dt * dt
+        nvx, nvy = vx + ux * dt, vy + uy * dt
+        scale = math.hypot(vx, vy) + math.hypot(ux, uy) * dt
+        if math.hypot(nvx, nvy) <= REST_SNAP * scale:
+            nvx = nvy = 0.0
+        self.periods.append((x, y, vx, vy, ux, uy))
+        self.end = (nx, ny, nvx, nvy)
+
+    @property
+    def t_stop(self) -> float:
+        return len(self.periods) * self.dt
+
+
+def _maneuver_path(robot: PointMass, fam: BrakingManeuvers, state, j: int, k: int) -> tuple[Path, bool]:
+    """Integrate ``e(j, k)`` (SPEC §4); also say whether it respects ``v_max``."""
+    path = Path(robot, state)
+    a, dt = float(robot.a_max), float(robot.dt)
+    theta = 2.0 * math.pi * j / fam.directions
+    ok = True
+    for _ in range(k):
+        path.push(a * math.cos(theta), a * math.sin(theta))
+        if robot.v_max is not None and math.hypot(path.end[2], path.end[3]) > robot.v_max * (1 + SPEED_RTOL):
+            ok = False
+    while True:
+        vx, vy = path.end[2], path.end[3]
+        s = math.hypot(vx, vy)
+        if s == 0.0:
+            break
+        c = min(a, s / dt)
+        path.push(-c * vx / s, -c * vy / s)
+        if s <= a * dt:  # the last brake period lands exactly at rest
+            path.end = (path.end[0], path.end[1], 0.0, 0.0)
+    return path, ok or k == 0
+
+
+def path_clearance(robot: PointMass, path: Path, world: WorldModel, substeps: int, rest: bool = True,
+                   t0: float = 0.0) -> float:
+    """``c(e)`` of a path whose first period starts at model time ``t0`` (module docstring)."""
+    m = substeps
+    h = path.dt / m
+    r = float(robot.radius)
+    obstacles = [RawObstacle(o) for o in world.obstacles]
+    best = INF
+    # samples: (time, x, y, speed); periods are split into m intervals of length h
+    samples = []
+    for p, (x, y, vx, vy, ux, uy) in enumerate(path.periods):
+        for i in range(m):
+            tau = i * h
+            samples.append((t0 + p * path.dt + tau, x + vx * tau + 0.5 * ux * tau * tau,
+                            y + vy * tau + 0.5 * uy * tau * tau, math.hypot(vx + ux * tau, vy + uy * tau)))
+    ex, ey, evx, evy = path.end
+    samples.append((t0 + len(path.periods) * path.dt, ex, ey, math.hypot(evx, evy)))
+    for ob in obstacles:
+        R = r + ob.radius
+        d = [_dist(sx, sy, *ob.at(st)) for st, sx, sy, _ in samples]
+        for g in range(len(samples) - 1):
+            L = max(samples[g][3], samples[g + 1][3]) + ob.w
+            best = min(best, 0.5 * (d[g] + d[g + 1] - L * h) - R)
+        if rest:
+            best = min(best, ob.trace_distance(ex, ey, t0 + path.t_stop) - R)
+    ws = world.workspace
+    if ws is not None:
+        xs, ys = [ex], [ey]
+        for (x, y, vx, vy, ux, uy) in path.periods:
+            xs.append(x)
+            ys.append(y)
+            for pos, vel, acc, out in ((x, vx, ux, xs), (y, vy, uy, ys)):
+                if acc != 0.0:
+                    tv = -vel / acc
+                    if 0.0 < tv < path.dt:
+                        out.append(pos + vel * tv + 0.5 * acc * tv * tv)
+        best = min(best, min(xs) - r - ws.xmin, min(ys) - r - ws.ymin, ws.xmax - max(xs) - r, ws.ymax - max(ys) - r)
+    return best
+
+
+class ReferenceChecker:
+    """Slow, obviously correct ICS_E checker with the fast checker's interface."""
+
+    def __init__(self, robot: PointMass, maneuvers: BrakingManeuvers | None = None, *,
+                 substeps: int = DEFAULT_SUBSTEPS, margin: float = DEFAULT_MARGIN):
+        self.robot = robot
+        self.maneuvers = BrakingManeuvers() if maneuvers is None else maneuvers
+        self.substeps = int(substeps)
+        self.margin = float(margin)
+
+    def _state(self, state) -> tuple[float, float, float, float]:
+        s = tuple(float(x) for x in state)
+        if len(s) != 4 or not all(math.isfinite(x) for x in s):
+            raise InvalidInputError("state", state, "4 finite numbers (x, y, vx, vy)")
+        return s  # type: ignore[return-value]
+
+    def maneuver_path(self, state, maneuver: tuple[int, int]) -> tuple[Path, bool]:
+        j, k = maneuver
+        return _maneuver_path(self.robot, self.maneuvers, self._state(state), 0 if k == 0 else j, k)
+
+    def maneuver_clearance(self, state, maneuver: tuple[int, int], world: WorldModel) -> float:
+        """``c(e(j, k))`` from ``state``, or ``-inf`` when ``e`` is not in E(s)."""
+        path, ok = self.maneuver_path(state, maneuver)
+        return path_clearance(self.robot, path, world, self.substeps) if ok else -INF
+
+    def transition_clearance(self, state, control, world: WorldModel) -> float:
+        path = Path(self.robot, self._state(state))
+        path.push(float(control[0]), float(control[1]))
+        return path_clearance(self.robot, path, world, self.substeps, rest=False)
+
+    def check(self, state, world: WorldModel) -> Verdict:
+        """``s`` in ICS_E iff no maneuver of E(s) has ``c(e) > margin``; the first certified one is the witness."""
+        n = 0
+        for jk in self.maneuvers.maneuvers:
+            n += 1
+            c = self.maneuver_clearance(state, jk, world)
+            if c > self.margin:
+                return Verdict(False, jk, c, n)
+        return Verdict(True, None, -INF, n)

@@ -1,0 +1,26 @@
+"""The library's exceptions: one base class, :class:`SafetyError` (SPEC §11)."""
+
+from __future__ import annotations
+
+__all__ = ["SafetyError", "InvalidInputError"]
+
+
+class SafetyError(Exception):
+    """Base class of every error this library raises on purpose."""
+
+
+class InvalidInputError(SafetyError, ValueError):
+    """A public entry point was given a value it cannot accept.
+
+    The message names the field and the offending value, e.g.
+    ``robot.a_max must be a finite number > 0, got -1.0``.
+    """
+
+    def __init__(self, field: str, value: object, expected: str):
+        self.field = field
+        self.value = value
+        self.expected = expected
+        shown = repr(value)
+        if len(shown) > 200:
+            shown = shown[:200] + "..."
+        super().__init__(f"{field} must be {expected}, got {shown}")

@@ -1,0 +1,192 @@
+"""Braking-maneuver sets: the explicit evasive set E(s) (SPEC §4).
+
+For a state ``s``, ``E(s) = { e(j, k) }`` with ``j`` one of ``directions``
+world-frame directions ``theta_j = 2 pi j / directions`` and ``k`` in
+``0 .. swerve_steps``:
+
+1. *swerve*: apply ``u_j = a_max (cos theta_j, sin theta_j)`` for ``k`` periods;
+2. *brake*: each period apply ``u = -min(a_max, |v|/dt) v/|v|`` until ``v = 0``
+   (the last period lands exactly at rest, so the maneuver is a zero-order-hold
+   control sequence);
+3. stay at rest forever.
+
+``k = 0`` is the pure brake, written ``(0, 0)``. A maneuver belongs to E(s)
+only if every period-end speed is ``<= v_max``; speed along a constant
+acceleration piece is convex in time, so period endpoints are exact. The pure
+brake never speeds up and is always in E(s).
+
+E is *closed under tails*: one period into ``e(j, k)`` the rest is
+``e(j, k-1)`` from the new state (``e(0, 0)`` when ``k = 1``), and the rest of a
+brake is a brake (:meth:`BrakingManeuvers.tail`). ``Kernel(s)`` is the set of
+first controls of E(s) (SPEC §6, paper §II.C).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _validate as V
+from .errors import InvalidInputError
+from .robot import PointMass, zoh_step
+
+__all__ = ["BrakingManeuvers", "ManeuverPlan"]
+
+Maneuver = tuple[int, int]
+
+
+@dataclass(frozen=True)
+class ManeuverPlan:
+    """Every maneuver of E(s) for one state, integrated period by period.
+
+    ``starts[p, m]`` is maneuver m's state at the start of period p and
+    ``controls[p, m]`` its control there; ``n_periods[m]`` counts its moving
+    periods (after them it rests at ``stops[m]``). ``admitted[m]`` says whether
+    it respects ``v_max`` (belongs to E(s)). Rows are in :attr:`BrakingManeuvers.maneuvers` order.
+    """
+
+    ids: np.ndarray          # (M, 2) int: (j, k)
+    starts: np.ndarray       # (P + 1, M, 4)
+    controls: np.ndarray     # (P, M, 2)
+    n_periods: np.ndarray    # (M,) int
+    admitted: np.ndarray     # (M,) bool
+    stops: np.ndarray        # (M, 2)
+
+
+@dataclass(frozen=True)
+class BrakingManeuvers:
+    """The maneuver family ``e(j, k)``: ``directions`` >= 1, ``swerve_steps`` >= 0."""
+
+    directions: int = 16
+    swerve_steps: int = 10
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "directions", V.integer("maneuvers.directions", self.directions, minimum=1))
+        object.__setattr__(self, "swerve_steps", V.integer("maneuvers.swerve_steps", self.swerve_steps, minimum=0))
+        units = np.array([[math.cos(2 * math.pi * j / self.directions), math.sin(2 * math.pi * j / self.directions)]
+                          for j in range(self.directions)])
+        units.setflags(write=False)
+        object.__setattr__(self, "_units", units)
+        ids = [(0, 0)] + [(j, k) for k in range(1, self.swerve_steps + 1) for j in range(self.directions)]
+        object.__setattr__(self, "_ids", tuple(ids))
+        object.__setattr__(self, "_index", {m: i for i, m in enumerate(ids)})
+
+    # -- the family ---------------------------------------------------------
+    @property
+    def maneuvers(self) -> tuple[Maneuver, ...]:
+        """All ``(j, k)``: the brake ``(0, 0)`` first, then by ``k``, then by ``j``."""
+        return self._ids  # type: ignore[attr-defined]
+
+    def validate(self, maneuver: object) -> Maneuver:
+        try:
+            j, k = (int(x) for x in maneuver)  # type: ignore[union-attr]
+        except (TypeError, ValueError):
+            raise InvalidInputError("maneuver", maneuver, "a pair (j, k) of integers") from None
+        m = (0, 0) if k == 0 else (j, k)
+        if m not in self._index:  # type: ignore[attr-defined]
+            raise InvalidInputError("maneuver", maneuver,
+                                    f"(j, k) with 0 <= j < {self.directions}, 0 <= k <= {self.swerve_steps}")
+        return m
+
+    def index(self, maneuver: Maneuver) -> int:
+        return self._index[self.validate(maneuver)]  # type: ignore[attr-defined]
+
+    def tail(self, maneuver: Maneuver) -> Maneuver:
+        """The maneuver that remains after one period: ``(j, k-1)``, or the brake."""
+        j, k = self.validate(maneuver)
+        return (0, 0) if k <= 1 else (j, k - 1)
+
+    def swerve_control(self, robot: PointMass, j: int) -> np.ndarray:
+        """``u_j = a_max (cos theta_j, sin theta_j)``."""
+        return robot.a_max * self._units[j]  # type: ignore[attr-defined]
+
+    @staticmethod
+    def brake_control(robot: PointMass, velocity: np.ndarray) -> np.ndarray:
+        """``-min(a_max, |v|/dt) v/|v|`` (zero at rest)."""
+        s = float(np.hypot(velocity[0], velocity[1]))
+        if s == 0.0:
+            return np.zeros(2)
+        c = min(robot.a_max, s / robot.dt)
+        return -c * (np.asarray(velocity, float) / s)
+
+    # -- integration -------------------------------------------------------
+    def plan(self, robot: PointMass, state: object) -> ManeuverPlan:
+        """Integrate every maneuver of the family from ``state`` (vectorised over maneuvers)."""
+        s = robot.state(state)
+        ids = np.array(self.maneuvers, dtype=int)
+        M = ids.shape[0]
+        ks = ids[:, 1]
+        u_sw = robot.a_max * self._units[ids[:, 0]]  # type: ignore[attr-defined]
+        p = np.tile(s[:2], (M, 1))
+        v = np.tile(s[2:], (M, 1))
+        starts = [np.hstack([p, v])]
+        controls = []
+        n_periods = np.zeros(M, dtype=int)
+        admitted = np.ones(M, dtype=bool)
+        dt, a = robot.dt, robot.a_max
+        period = 0
+        while True:
+            speed = np.hypot(v[:, 0], v[:, 1])
+            swerving = ks > period
+            braking = ~swerving & (speed > 0.0)
+            if not (swerving.any() or braking.any()):
+                break
+            safe = np.where(speed > 0.0, speed, 1.0)
+            c = np.minimum(a, speed / dt)
+            u = np.where(swerving[:, None], u_sw, np.where(braking[:, None], -(c / safe)[:, None] * v, 0.0))
+            last = braking & (speed <= a * dt)
+            p, v = zoh_step(p, v, u, dt)
+            v[last] = 0.0
+            n_periods += (swerving | braking)
+            if robot.v_max is not None:
+                sp = np.hypot(v[:, 0], v[:, 1])
+                admitted &= ~swerving | (sp <= robot.v_max * (1.0 + 1e-9))
+            controls.append(u)
+            starts.append(np.hstack([p, v]))
+            period += 1
+        admitted[0] = True  # the pure brake never speeds up
+        st = np.array(starts)
+        ctrl = np.array(controls) if controls else np.zeros((0, M, 2))
+        return ManeuverPlan(ids=ids, starts=st, controls=ctrl, n_periods=n_periods,
+                            admitted=admitted, stops=st[-1, :, :2].copy())
+
+    def controls(self, robot: PointMass, state: object, maneuver: Maneuver) -> np.ndarray:
+        """The zero-order-hold control sequence of ``e(j, k)`` from ``state``: shape (n, 2)."""
+        plan = self.plan(robot, state)
+        i = self.index(maneuver)
+        return plan.controls[: plan.n_periods[i], i].copy()
+
+    def admitted(self, robot: PointMass, state: object, maneuver: Maneuver) -> bool:
+        """Whether ``e(j, k)`` is in E(s) (respects ``v_max``)."""
+        return bool(self.plan(robot, state).admitted[self.index(maneuver)])
+
+    def positions(self, robot: PointMass, state: object, maneuver: Maneuver, times: object) -> np.ndarray:
+        """Closed-form robot centre along ``e(j, k)`` at ``times >= 0`` (rest after the stop): (n, 2)."""
+        t = V.array("times", times, (None,))
+        if np.any(t < 0):
+            raise InvalidInputError("times", t.tolist(), "times >= 0")
+        plan = self.plan(robot, state)
+        i = self.index(maneuver)
+        n = int(plan.n_periods[i])
+        per = np.minimum((t // robot.dt).astype(int), n)
+        tau = np.where(per < n, t - per * robot.dt, 0.0)
+        st = plan.starts[per, i]
+        u = np.where((per < n)[:, None], plan.controls[np.minimum(per, max(n - 1, 0)), i] if n else 0.0, 0.0)
+        return st[:, :2] + st[:, 2:] * tau[:, None] + 0.5 * u * (tau * tau)[:, None]
+
+    def kernel(self, robot: PointMass, state: object) -> np.ndarray:
+        """``Kernel(s)``: the first controls of all maneuvers in E(s) (SPEC §6), shape (n, 2).
+
+        The brake control first, then ``u_j`` for each direction whose one-period
+        swerve respects ``v_max`` (if ``e(j, k)`` is in E(s) for some k >= 1, so is ``e(j, 1)``).
+        """
+        s = robot.state(state)
+        out = [self.brake_control(robot, s[2:])]
+        if self.swerve_steps >= 1:
+            for j in range(self.directions):
+                u = self.swerve_control(robot, j)
+                if robot.speed_ok(float(np.hypot(*(s[2:] + u * robot.dt)))):
+                    out.append(u)
+        return np.array(out)

@@ -1,0 +1,104 @@
+"""Robot A: a disk with point-mass, non-dissipative dynamics (paper §IV.1, eq. 4).
+
+State ``s = (x, y, vx, vy)``, control ``u = (ux, uy)`` an acceleration with
+``|u| <= a_max``. Controls are held over a period ``dt`` (zero-order hold), so
+the exact step is (SPEC §3.1)
+
+.. math::  p' = p + v\\,dt + u\\,dt^2/2, \\qquad v' = v + u\\,dt .
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _validate as V
+from .errors import InvalidInputError
+
+__all__ = ["PointMass", "zoh_step"]
+
+#: A velocity that cancels to within this share of the magnitudes that made it
+#: is set to exactly zero, so that a brake lands *exactly* at rest (SPEC §4)
+#: whatever the rounding of ``v - (|v|/dt)(v/|v|) dt``. See docs/choices.md.
+REST_SNAP = 1e-12
+
+#: Relative slack on ``|u| <= a_max`` and ``|v| <= v_max`` that absorbs the
+#: rounding of ``a_max * (cos, sin)`` and of repeated steps (documented in
+#: docs/choices.md). It is far below anything physical.
+BOUND_RTOL = 1e-9
+
+
+def zoh_step(p: np.ndarray, v: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised exact step of eq. (4): arrays of shape (n, 2) for p, v and u.
+
+    ``p' = p + v dt + u dt^2/2`` and ``v' = v + u dt``, with ``v'`` set to exactly
+    zero when ``|v'| <= REST_SNAP (|v| + |u| dt)`` (a stop, up to rounding).
+    This one function is the dynamics for :meth:`PointMass.step` and for the
+    maneuver sets, so a maneuver's tail from ``step(s, u)`` is bit-identical to
+    the rest of the maneuver from ``s``.
+    """
+    p2 = p + v * dt + 0.5 * u * dt * dt
+    v2 = v + u * dt
+    scale = np.hypot(v[:, 0], v[:, 1]) + np.hypot(u[:, 0], u[:, 1]) * dt
+    rest = np.hypot(v2[:, 0], v2[:, 1]) <= REST_SNAP * scale
+    if np.any(rest):
+        v2[rest] = 0.0
+    return p2, v2
+
+
+@dataclass(frozen=True)
+class PointMass:
+    """Disk robot of ``radius`` [m] with ``|u| <= a_max`` [m/s^2], period ``dt`` [s],
+    and an optional speed cap ``v_max`` [m/s] (``None``: no cap)."""
+
+    radius: float
+    a_max: float
+    dt: float
+    v_max: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "radius", V.real("robot.radius", self.radius, positive=True))
+        object.__setattr__(self, "a_max", V.real("robot.a_max", self.a_max, positive=True))
+        object.__setattr__(self, "dt", V.real("robot.dt", self.dt, positive=True))
+        if self.v_max is not None:
+            object.__setattr__(self, "v_max", V.real("robot.v_max", self.v_max, positive=True))
+
+    # -- validation -------------------------------------------------------
+    @staticmethod
+    def state(state: object, field: str = "state") -> np.ndarray:
+        """``state`` as a read-only float array of shape (4,), validated."""
+        return V.array(field, state, (4,))
+
+    @staticmethod
+    def control(control: object, field: str = "control") -> np.ndarray:
+        """``control`` as a read-only float array of shape (2,), validated (shape, finiteness)."""
+        return V.array(field, control, (2,))
+
+    def control_ok(self, control: np.ndarray) -> bool:
+        """``|u| <= a_max`` up to :data:`BOUND_RTOL`."""
+        return bool(np.hypot(control[0], control[1]) <= self.a_max * (1.0 + BOUND_RTOL))
+
+    def speed_ok(self, speed: float) -> bool:
+        """``|v| <= v_max`` up to :data:`BOUND_RTOL` (always true without a cap)."""
+        return self.v_max is None or speed <= self.v_max * (1.0 + BOUND_RTOL)
+
+    # -- dynamics ---------------------------------------------------------
+    def step(self, state: object, control: object) -> np.ndarray:
+        """Exact zero-order-hold step of eq. (4) over one period ``dt``.
+
+        Raises :class:`InvalidInputError` if ``|control| > a_max``.
+        """
+        s = self.state(state)
+        u = self.control(control)
+        if not self.control_ok(u):
+            raise InvalidInputError("control", u.tolist(), f"an acceleration with |u| <= a_max = {self.a_max}")
+        p, v = zoh_step(s[None, :2], s[None, 2:], u[None, :], self.dt)
+        return np.concatenate([p[0], v[0]])
+
+    def to_dict(self) -> dict:
+        return {"radius": self.radius, "a_max": self.a_max, "dt": self.dt, "v_max": self.v_max}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "PointMass":
+        return cls(d["radius"], d["a_max"], d["dt"], d.get("v_max"))

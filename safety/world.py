@@ -1,0 +1,359 @@
+"""Workspace, obstacle predictions and the world model (SPEC §3.2-3.3).
+
+A scheme never sees the truth, only a *world model* made at decision time
+``t0``: for each obstacle disk ``B_i`` (radius ``r_i``) a prediction
+``b_i(t)`` of its centre for **every** ``t >= 0`` (time relative to ``t0``)
+and an upper bound ``w_i`` on its speed, so that ``|b_i(t) - b_i(t')| <= w_i |t - t'|``.
+
+A prediction's contract (STYLE §2) is four things: :meth:`Prediction.positions`,
+:attr:`Prediction.speed_bound`, :meth:`Prediction.trace_distances` (the exact
+distance from points to the set ``{ b(t) : t >= t_start }``, used for the rest
+phase of a braking maneuver, SPEC §5.2) and :meth:`Prediction.shifted` (the same
+motion seen from ``t0 + dt``: this is what makes a model *time-consistent*).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import _validate as V
+from .errors import InvalidInputError
+
+__all__ = [
+    "Workspace",
+    "Prediction",
+    "LinearPrediction",
+    "SampledPrediction",
+    "PeriodicPrediction",
+    "WorldModel",
+    "prediction_from_dict",
+]
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """Closed axis-aligned rectangle; the robot disk must stay inside (walls are static obstacles)."""
+
+    xmin: float
+    ymin: float
+    xmax: float
+    ymax: float
+
+    def __post_init__(self) -> None:
+        for name in ("xmin", "ymin", "xmax", "ymax"):
+            object.__setattr__(self, name, V.real(f"workspace.{name}", getattr(self, name)))
+        if not self.xmax > self.xmin:
+            raise InvalidInputError("workspace.xmax", self.xmax, f"> workspace.xmin = {self.xmin}")
+        if not self.ymax > self.ymin:
+            raise InvalidInputError("workspace.ymax", self.ymax, f"> workspace.ymin = {self.ymin}")
+
+    def to_dict(self) -> dict:
+        return {"xmin": self.xmin, "ymin": self.ymin, "xmax": self.xmax, "ymax": self.ymax}
+
+
+def _point_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Exact distances between points ``(n, 2)`` and segments ``a[k] b[k]`` ``(m, 2)``: ``(n, m)``."""
+    ab = b - a  # (m, 2)
+    ap = points[:, None, :] - a[None, :, :]  # (n, m, 2)
+    den = np.einsum("mi,mi->m", ab, ab)
+    num = np.einsum("nmi,mi->nm", ap, ab)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(den > 0.0, num / np.where(den > 0.0, den, 1.0), 0.0)
+    s = np.clip(s, 0.0, 1.0)
+    d = ap - s[..., None] * ab[None, :, :]
+    return np.sqrt(np.einsum("nmi,nmi->nm", d, d))
+
+
+def _point_ray_distances(points: np.ndarray, origins: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+    """Exact distance from ``points[k]`` to the ray ``origins[k] + velocity * s``, ``s >= 0``."""
+    q = points - origins
+    vv = float(velocity @ velocity)
+    if vv == 0.0:
+        return np.hypot(q[:, 0], q[:, 1])
+    s = np.maximum(0.0, (q @ velocity) / vv)
+    d = q - s[:, None] * velocity[None, :]
+    return np.hypot(d[:, 0], d[:, 1])
+
+
+class Prediction(ABC):
+    """A predicted obstacle disk: centre ``b(t)`` for all ``t >= 0``, radius, speed bound."""
+
+    radius: float
+
+    @property
+    @abstractmethod
+    def speed_bound(self) -> float:
+        """``w``: an upper bound on ``|db/dt|`` for all ``t >= 0`` (a Lipschitz constant of ``b``)."""
+
+    @abstractmethod
+    def positions(self, times: np.ndarray) -> np.ndarray:
+        """Centres ``b(t)`` at ``times`` (shape (n,), each ``>= 0``): shape (n, 2)."""
+
+    @abstractmethod
+    def trace_distances(self, points: np.ndarray, t_start: np.ndarray) -> np.ndarray:
+        """Exact ``inf_{t >= t_start[k]} |points[k] - b(t)|`` for each k (shapes (n, 2), (n,))."""
+
+    @abstractmethod
+    def shifted(self, dt: float) -> "Prediction":
+        """The same motion with time origin moved to ``dt``: ``b'(t) = b(t + dt)``."""
+
+    @abstractmethod
+    def to_dict(self) -> dict:
+        """JSON-ready description, with a ``kind`` key (see :func:`prediction_from_dict`)."""
+
+    def position(self, t: float) -> np.ndarray:
+        return self.positions(np.array([float(t)]))[0]
+
+
+@dataclass(frozen=True, eq=False)
+class LinearPrediction(Prediction):
+    """Constant linear motion ``b(t) = position + velocity * t``; ``w = |velocity|``."""
+
+    position0: np.ndarray
+    velocity: np.ndarray
+    radius: float
+
+    def __init__(self, position: object, velocity: object, radius: float):
+        object.__setattr__(self, "position0", V.array("prediction.position", position, (2,)))
+        object.__setattr__(self, "velocity", V.array("prediction.velocity", velocity, (2,)))
+        object.__setattr__(self, "radius", V.real("prediction.radius", radius, positive=True))
+
+    @property
+    def speed_bound(self) -> float:
+        return float(math.hypot(self.velocity[0], self.velocity[1]))
+
+    def positions(self, times: np.ndarray) -> np.ndarray:
+        t = np.asarray(times, dtype=float)
+        return self.position0[None, :] + t[:, None] * self.velocity[None, :]
+
+    def trace_distances(self, points: np.ndarray, t_start: np.ndarray) -> np.ndarray:
+        return _point_ray_distances(np.asarray(points, float), self.positions(t_start), self.velocity)
+
+    def shifted(self, dt: float) -> "LinearPrediction":
+        return LinearPrediction(self.position0 + dt * self.velocity, self.velocity, self.radius)
+
+    def to_dict(self) -> dict:
+        return {"kind": "linear", "position": self.position0.tolist(), "velocity": self.velocity.tolist(),
+                "radius": self.radius}
+
+
+@dataclass(frozen=True, eq=False)
+class SampledPrediction(Prediction):
+    """Known samples ``(times[i], positions[i])`` joined by straight segments
+    (piecewise-linear interpolation), then constant linear motion forever with
+    ``tail_velocity`` from the last sample (SPEC §3.3, paper Fig. 5).
+
+    ``times`` start at 0 and strictly increase; the last one is the knowledge
+    horizon ``t_F``. ``tail_velocity`` defaults to the velocity of the last
+    segment (the velocity at ``t_F``); with a single sample it is required.
+    ``w`` = the largest segment speed or the tail speed.
+    """
+
+    times: np.ndarray
+    samples: np.ndarray
+    radius: float
+    tail_velocity: np.ndarray
+
+    def __init__(self, times: object, positions: object, radius: float, tail_velocity: object | None = None):
+        t = V.array("prediction.times", times, (None,))
+        p = V.array("prediction.positions", positions, (None, 2))
+        if p.shape[0] != t.shape[0]:
+            raise InvalidInputError("prediction.positions", p.shape, f"one row per time ({t.shape[0]} rows)")
+        if t[0] != 0.0:
+            raise InvalidInputError("prediction.times", t[0], "a sequence starting at 0.0 (time relative to the model's t0)")
+        if np.any(np.diff(t) <= 0.0):
+            i = int(np.argmax(np.diff(t) <= 0.0))
+            raise InvalidInputError("prediction.times", t.tolist(), f"strictly increasing (times[{i + 1}] = {t[i + 1]} <= times[{i}] = {t[i]})")
+        if tail_velocity is None:
+            if t.shape[0] < 2:
+                raise InvalidInputError("prediction.tail_velocity", None, "given when there is a single sample")
+            tv = (p[-1] - p[-2]) / (t[-1] - t[-2])
+            tv.setflags(write=False)
+        else:
+            tv = V.array("prediction.tail_velocity", tail_velocity, (2,))
+        object.__setattr__(self, "times", t)
+        object.__setattr__(self, "samples", p)
+        object.__setattr__(self, "radius", V.real("prediction.radius", radius, positive=True))
+        object.__setattr__(self, "tail_velocity", tv)
+        seg = np.diff(p, axis=0)
+        speeds = np.hypot(seg[:, 0], seg[:, 1]) / np.diff(t) if t.shape[0] > 1 else np.zeros(0)
+        w = max([float(math.hypot(tv[0], tv[1]))] + speeds.tolist())
+        object.__setattr__(self, "_w", w)
+
+    @property
+    def horizon(self) -> float:
+        """``t_F``: the time of the last known sample."""
+        return float(self.times[-1])
+
+    @property
+    def speed_bound(self) -> float:
+        return self._w  # type: ignore[attr-defined]
+
+    def positions(self, times: np.ndarray) -> np.ndarray:
+        t = np.asarray(times, dtype=float)
+        tf = self.times[-1]
+        out = np.empty((t.shape[0], 2))
+        out[:, 0] = np.interp(t, self.times, self.samples[:, 0])
+        out[:, 1] = np.interp(t, self.times, self.samples[:, 1])
+        late = t > tf
+        if np.any(late):
+            out[late] = self.samples[-1] + (t[late] - tf)[:, None] * self.tail_velocity[None, :]
+        return out
+
+    def trace_distances(self, points: np.ndarray, t_start: np.ndarray) -> np.ndarray:
+        pts = np.asarray(points, float)
+        ts = np.asarray(t_start, float)
+        tf = self.times[-1]
+        # the tail ray, from b(max(t_start, t_F))
+        d = _point_ray_distances(pts, self.positions(np.maximum(ts, tf)), self.tail_velocity)
+        if self.times.shape[0] > 1:
+            # known segments i: [times[i], times[i+1]], clipped to start at t_start
+            t0 = self.times[:-1][None, :]
+            t1 = self.times[1:][None, :]
+            starts_t = np.maximum(t0, ts[:, None])  # (n, m)
+            live = t1 > ts[:, None]
+            for k in np.nonzero(live.any(axis=1))[0]:
+                cols = np.nonzero(live[k])[0]
+                a = self.positions(starts_t[k, cols])
+                b = self.samples[cols + 1]
+                d[k] = min(d[k], float(_point_segment_distances(pts[k:k + 1], a, b).min()))
+        return d
+
+    def shifted(self, dt: float) -> "SampledPrediction":
+        dt = V.real("dt", dt, nonnegative=True)
+        keep = self.times > dt
+        times = np.concatenate([[0.0], self.times[keep] - dt])
+        pos = np.concatenate([self.positions(np.array([dt])), self.samples[keep]])
+        return SampledPrediction(times, pos, self.radius, self.tail_velocity)
+
+    def to_dict(self) -> dict:
+        return {"kind": "sampled", "times": self.times.tolist(), "positions": self.samples.tolist(),
+                "radius": self.radius, "tail_velocity": self.tail_velocity.tolist()}
+
+
+@dataclass(frozen=True, eq=False)
+class PeriodicPrediction(Prediction):
+    """A closed polyline path travelled forever at constant ``speed`` (full knowledge).
+
+    ``vertices`` (n >= 2, the closing segment from the last vertex back to the
+    first is implied); ``phase`` is the arc length along the path at ``t = 0``.
+    ``b(t)`` is the point at arc length ``(phase + speed t) mod length``; ``w = speed``.
+    Its trace from any time on is the whole closed path (or one point if ``speed == 0``).
+    """
+
+    vertices: np.ndarray
+    speed: float
+    radius: float
+    phase: float = 0.0
+
+    def __init__(self, vertices: object, speed: float, radius: float, phase: float = 0.0):
+        v = V.array("prediction.vertices", vertices, (None, 2))
+        if v.shape[0] < 2:
+            raise InvalidInputError("prediction.vertices", v.tolist(), "at least 2 vertices")
+        closed = np.vstack([v, v[:1]])
+        seg = np.hypot(*np.diff(closed, axis=0).T)
+        length = float(seg.sum())
+        if not length > 0.0:
+            raise InvalidInputError("prediction.vertices", v.tolist(), "a path of positive length")
+        object.__setattr__(self, "vertices", v)
+        object.__setattr__(self, "speed", V.real("prediction.speed", speed, nonnegative=True))
+        object.__setattr__(self, "radius", V.real("prediction.radius", radius, positive=True))
+        object.__setattr__(self, "phase", V.real("prediction.phase", phase) % length)
+        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        cum.setflags(write=False)
+        closed.setflags(write=False)
+        object.__setattr__(self, "_closed", closed)
+        object.__setattr__(self, "_cum", cum)
+        object.__setattr__(self, "length", length)
+
+    @property
+    def speed_bound(self) -> float:
+        return self.speed
+
+    def arc_points(self, s: np.ndarray) -> np.ndarray:
+        """Points at arc lengths ``s`` (any real; taken modulo the length)."""
+        s = np.mod(np.asarray(s, float), self.length)
+        cum = self._cum  # type: ignore[attr-defined]
+        out = np.empty((s.shape[0], 2))
+        out[:, 0] = np.interp(s, cum, self._closed[:, 0])  # type: ignore[attr-defined]
+        out[:, 1] = np.interp(s, cum, self._closed[:, 1])  # type: ignore[attr-defined]
+        return out
+
+    def positions(self, times: np.ndarray) -> np.ndarray:
+        return self.arc_points(self.phase + self.speed * np.asarray(times, float))
+
+    def trace_distances(self, points: np.ndarray, t_start: np.ndarray) -> np.ndarray:
+        pts = np.asarray(points, float)
+        if self.speed == 0.0:
+            q = pts - self.positions(np.zeros(1))
+            return np.hypot(q[:, 0], q[:, 1])
+        c = self._closed  # type: ignore[attr-defined]
+        return _point_segment_distances(pts, c[:-1], c[1:]).min(axis=1)
+
+    def shifted(self, dt: float) -> "PeriodicPrediction":
+        return PeriodicPrediction(self.vertices, self.speed, self.radius, self.phase + self.speed * dt)
+
+    def to_dict(self) -> dict:
+        return {"kind": "periodic", "vertices": self.vertices.tolist(), "speed": self.speed,
+                "radius": self.radius, "phase": self.phase}
+
+
+def prediction_from_dict(d: dict) -> Prediction:
+    """Inverse of ``Prediction.to_dict`` for the three built-in kinds."""
+    kind = d.get("kind") if isinstance(d, dict) else None
+    if kind == "linear":
+        return LinearPrediction(d["position"], d["velocity"], d["radius"])
+    if kind == "sampled":
+        return SampledPrediction(d["times"], d["positions"], d["radius"], d["tail_velocity"])
+    if kind == "periodic":
+        return PeriodicPrediction(d["vertices"], d["speed"], d["radius"], d["phase"])
+    raise InvalidInputError("prediction.kind", kind, "one of 'linear', 'sampled', 'periodic'")
+
+
+@dataclass(frozen=True, eq=False)
+class WorldModel:
+    """The predicted world at decision time: obstacle predictions and a workspace (or ``None``)."""
+
+    obstacles: tuple[Prediction, ...]
+    workspace: Workspace | None = None
+    _digest: list = field(default_factory=list, repr=False, compare=False)
+
+    def __init__(self, obstacles: object = (), workspace: Workspace | None = None):
+        try:
+            obs = tuple(obstacles)  # type: ignore[arg-type]
+        except TypeError:
+            raise InvalidInputError("world.obstacles", obstacles, "an iterable of Prediction objects") from None
+        for i, o in enumerate(obs):
+            if not isinstance(o, Prediction):
+                raise InvalidInputError(f"world.obstacles[{i}]", o, "a Prediction (e.g. LinearPrediction)")
+        if workspace is not None and not isinstance(workspace, Workspace):
+            raise InvalidInputError("world.workspace", workspace, "a Workspace or None")
+        object.__setattr__(self, "obstacles", obs)
+        object.__setattr__(self, "workspace", workspace)
+        object.__setattr__(self, "_digest", [])
+
+    def shifted(self, dt: float) -> "WorldModel":
+        """The same predicted motion seen from ``t0 + dt`` (a time-consistent next model)."""
+        return WorldModel([o.shifted(dt) for o in self.obstacles], self.workspace)
+
+    def to_dict(self) -> dict:
+        return {"obstacles": [o.to_dict() for o in self.obstacles],
+                "workspace": None if self.workspace is None else self.workspace.to_dict()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "WorldModel":
+        ws = d.get("workspace")
+        return cls([prediction_from_dict(o) for o in d["obstacles"]], None if ws is None else Workspace(**ws))
+
+    def digest(self) -> str:
+        """SHA-256 of the canonical JSON of :meth:`to_dict`: binds a certificate to this model."""
+        if not self._digest:
+            text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+            self._digest.append(hashlib.sha256(text.encode()).hexdigest())
+        return self._digest[0]
