@@ -1,0 +1,216 @@
+"""Hypothesis strategies for worlds, robots, states and controls (SPEC §1.2).
+
+The project's own property tests use exactly these; users import them to test
+their own controllers, e.g.::
+
+    from hypothesis import given
+    from safety import strategies as sst
+
+    @given(sst.worlds(), sst.data())
+    def test_my_controller(world, data): ...
+
+Every strategy validates its arguments eagerly and raises
+:class:`safety.InvalidInputError` naming the bad one. Worlds live in a
+``region`` (default 20 m x 20 m) so that random states are often near
+obstacles and walls; obstacle speeds are at most ``max_speed``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import strategies as st
+
+from . import _validate as V
+from .checker import ICSChecker
+from .errors import InvalidInputError
+from .robot import PointMass
+from .world import LinearPrediction, PeriodicPrediction, SampledPrediction, WorldModel, Workspace
+
+__all__ = ["robots", "workspaces", "linear_predictions", "sampled_predictions", "periodic_predictions",
+           "predictions", "worlds", "states", "non_ics_states", "controls", "data"]
+
+data = st.data
+Region = tuple[float, float, float, float]
+DEFAULT_REGION: Region = (0.0, 0.0, 20.0, 20.0)
+KINDS = ("linear", "sampled", "periodic")
+
+
+def _range(name: str, lo: float, hi: float, *, positive: bool = False) -> tuple[float, float]:
+    lo = V.real(f"{name}[0]", lo, positive=positive, nonnegative=not positive)
+    hi = V.real(f"{name}[1]", hi, positive=positive, nonnegative=not positive)
+    if hi < lo:
+        raise InvalidInputError(name, (lo, hi), "a (low, high) pair with low <= high")
+    return lo, hi
+
+
+def _region(region: object) -> Region:
+    try:
+        x0, y0, x1, y1 = (V.real("region", v) for v in region)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise InvalidInputError("region", region, "(xmin, ymin, xmax, ymax)") from None
+    if not (x1 > x0 and y1 > y0):
+        raise InvalidInputError("region", region, "(xmin, ymin, xmax, ymax) with xmax > xmin, ymax > ymin")
+    return (x0, y0, x1, y1)
+
+
+def _fl(lo: float, hi: float) -> st.SearchStrategy[float]:
+    return st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+
+
+def robots(radius: tuple[float, float] = (0.2, 1.0), a_max: tuple[float, float] = (0.5, 5.0),
+           dt: tuple[float, float] = (0.05, 0.25), v_max: tuple[float, float] | None = (1.0, 8.0),
+           allow_no_cap: bool = True) -> st.SearchStrategy[PointMass]:
+    """Point-mass robots with parameters in the given ranges (``v_max=None``: never capped)."""
+    r = _range("radius", *radius, positive=True)
+    a = _range("a_max", *a_max, positive=True)
+    d = _range("dt", *dt, positive=True)
+    if v_max is None:
+        cap = st.none()
+    else:
+        vm = _range("v_max", *v_max, positive=True)
+        cap = (st.none() | _fl(*vm)) if allow_no_cap else _fl(*vm)
+    return st.builds(PointMass, _fl(*r), _fl(*a), _fl(*d), cap)
+
+
+def workspaces(region: object = DEFAULT_REGION, allow_none: bool = True) -> st.SearchStrategy[Workspace | None]:
+    """The region itself as a closed workspace, or (``allow_none``) the unbounded plane."""
+    x0, y0, x1, y1 = _region(region)
+    ws = st.just(Workspace(x0, y0, x1, y1))
+    return (st.none() | ws) if allow_none else ws
+
+
+def _points(region: Region, pad: float = 0.0) -> st.SearchStrategy[tuple[float, float]]:
+    x0, y0, x1, y1 = region
+    return st.tuples(_fl(x0 - pad, x1 + pad), _fl(y0 - pad, y1 + pad))
+
+
+def _velocities(max_speed: float) -> st.SearchStrategy[tuple[float, float]]:
+    return st.builds(lambda s, a: (s * math.cos(a), s * math.sin(a)), _fl(0.0, max_speed), _fl(0.0, 2 * math.pi))
+
+
+def _radii(radius: tuple[float, float]) -> st.SearchStrategy[float]:
+    return _fl(*_range("radius", *radius, positive=True))
+
+
+def linear_predictions(region: object = DEFAULT_REGION, max_speed: float = 5.0,
+                       radius: tuple[float, float] = (0.3, 2.0)) -> st.SearchStrategy[LinearPrediction]:
+    """Obstacles in constant linear motion starting inside ``region``."""
+    reg = _region(region)
+    vmax = V.real("max_speed", max_speed, nonnegative=True)
+    return st.builds(LinearPrediction, _points(reg), _velocities(vmax), _radii(radius))
+
+
+def sampled_predictions(region: object = DEFAULT_REGION, max_speed: float = 5.0,
+                        radius: tuple[float, float] = (0.3, 2.0), max_samples: int = 8,
+                        horizon: tuple[float, float] = (0.2, 5.0)) -> st.SearchStrategy[SampledPrediction]:
+    """Piecewise-linear known motion up to a horizon ``t_F``, then a linear tail.
+
+    Each segment's speed is at most ``max_speed``; sample times are random.
+    """
+    reg = _region(region)
+    vmax = V.real("max_speed", max_speed, nonnegative=True)
+    ns = V.integer("max_samples", max_samples, minimum=2)
+    hz = _range("horizon", *horizon, positive=True)
+
+    @st.composite
+    def build(draw):
+        n = draw(st.integers(2, ns))
+        tf = draw(_fl(*hz))
+        cuts = sorted(set(draw(st.lists(_fl(0.0, 1.0), min_size=n - 2, max_size=n - 2))))
+        times = [0.0] + [tf * c for c in cuts if 0.0 < tf * c < tf] + [tf]
+        times = [t for i, t in enumerate(times) if i == 0 or t > times[i - 1]]
+        p = list(draw(_points(reg)))
+        pos = [tuple(p)]
+        for a, b in zip(times, times[1:]):
+            vx, vy = draw(_velocities(vmax))
+            p = [p[0] + vx * (b - a), p[1] + vy * (b - a)]
+            pos.append(tuple(p))
+        tail = draw(st.none() | _velocities(vmax))
+        return SampledPrediction(times, pos, draw(_radii(radius)), tail)
+
+    return build()
+
+
+def periodic_predictions(region: object = DEFAULT_REGION, max_speed: float = 5.0,
+                         radius: tuple[float, float] = (0.3, 2.0),
+                         max_vertices: int = 6) -> st.SearchStrategy[PeriodicPrediction]:
+    """Closed polyline paths inside ``region`` travelled at constant speed (full knowledge)."""
+    reg = _region(region)
+    vmax = V.real("max_speed", max_speed, nonnegative=True)
+    nv = V.integer("max_vertices", max_vertices, minimum=2)
+    verts = st.lists(_points(reg), min_size=2, max_size=nv).filter(
+        lambda vs: sum(math.dist(vs[i], vs[(i + 1) % len(vs)]) for i in range(len(vs))) > 1e-3)
+    return st.builds(PeriodicPrediction, verts, _fl(0.0, vmax), _radii(radius), _fl(0.0, 100.0))
+
+
+def predictions(region: object = DEFAULT_REGION, max_speed: float = 5.0, kinds: tuple[str, ...] = KINDS,
+                radius: tuple[float, float] = (0.3, 2.0)):
+    """Any of the prediction kinds named in ``kinds``."""
+    for k in kinds:
+        if k not in KINDS:
+            raise InvalidInputError("kinds", kinds, f"a tuple drawn from {KINDS}")
+    if not kinds:
+        raise InvalidInputError("kinds", kinds, "at least one kind")
+    table = {"linear": linear_predictions, "sampled": sampled_predictions, "periodic": periodic_predictions}
+    return st.one_of([table[k](region, max_speed, radius) for k in kinds])
+
+
+def worlds(region: object = DEFAULT_REGION, max_obstacles: int = 4, max_speed: float = 5.0,
+           kinds: tuple[str, ...] = KINDS, walls: bool | None = None,
+           radius: tuple[float, float] = (0.3, 2.0)) -> st.SearchStrategy[WorldModel]:
+    """World models of up to ``max_obstacles`` predictions; ``walls`` True/False forces the
+    workspace on/off (``None``: either)."""
+    reg = _region(region)
+    n = V.integer("max_obstacles", max_obstacles, minimum=0)
+    obs = st.lists(predictions(reg, max_speed, kinds, radius), max_size=n)
+    if walls is None:
+        ws = workspaces(reg)
+    elif walls:
+        ws = workspaces(reg, allow_none=False)
+    else:
+        ws = st.none()
+    return st.builds(WorldModel, obs, ws)
+
+
+def states(robot: PointMass, world: WorldModel, region: object | None = None,
+           near_obstacles: bool = True) -> st.SearchStrategy[np.ndarray]:
+    """States ``(x, y, vx, vy)`` with ``|v| <= v_max`` (or <= 8 m/s uncapped).
+
+    Positions are inside the workspace (or ``region``); with ``near_obstacles``
+    half of them are drawn within a few metres of an obstacle's current centre.
+    """
+    if not isinstance(robot, PointMass):
+        raise InvalidInputError("robot", robot, "a PointMass")
+    if not isinstance(world, WorldModel):
+        raise InvalidInputError("world", world, "a WorldModel")
+    if region is None:
+        ws = world.workspace
+        reg = (ws.xmin, ws.ymin, ws.xmax, ws.ymax) if ws is not None else DEFAULT_REGION
+    else:
+        reg = _region(region)
+    vcap = robot.v_max if robot.v_max is not None else 8.0
+    free = _points(reg)
+    pos = free
+    if near_obstacles and world.obstacles:
+        centres = [tuple(o.position(0.0)) for o in world.obstacles]
+        near = st.builds(lambda c, r, a: (c[0] + r * math.cos(a), c[1] + r * math.sin(a)),
+                         st.sampled_from(centres), _fl(0.0, 6.0), _fl(0.0, 2 * math.pi))
+        pos = free | near
+    return st.builds(lambda p, v: np.array([p[0], p[1], v[0], v[1]]), pos, _velocities(vcap))
+
+
+def non_ics_states(checker: ICSChecker, world: WorldModel, **kw) -> st.SearchStrategy[np.ndarray]:
+    """:func:`states` outside ICS_E under ``world`` (filtered with ``checker``)."""
+    if not isinstance(checker, ICSChecker):
+        raise InvalidInputError("checker", checker, "an ICSChecker")
+    return states(checker.robot, world, **kw).filter(lambda s: not checker.check(s, world).is_ics)
+
+
+def controls(robot: PointMass) -> st.SearchStrategy[np.ndarray]:
+    """Controls with ``|u| <= a_max`` (the boundary included)."""
+    if not isinstance(robot, PointMass):
+        raise InvalidInputError("robot", robot, "a PointMass")
+    return st.builds(lambda r, a: np.array([r * math.cos(a), r * math.sin(a)]),
+                     _fl(0.0, robot.a_max) | st.just(robot.a_max), _fl(0.0, 2 * math.pi))

@@ -1,0 +1,107 @@
+"""Robot, workspace and predictions: the model of SPEC §3."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize_scalar
+from hypothesis import given, strategies as st
+
+import safety as S
+from safety import strategies as sst
+
+
+def test_step_is_exact_zero_order_hold():
+    r = S.PointMass(0.5, 3.0, 0.1, 5.0)
+    s = r.step([1.0, 2.0, 0.5, -1.0], [3.0, 0.0])
+    assert s == pytest.approx([1.0 + 0.05 + 0.015, 2.0 - 0.1, 0.8, -1.0], abs=1e-15)
+
+
+def test_step_lands_exactly_at_rest_when_velocity_cancels():
+    r = S.PointMass(0.5, 4.0, 0.1)
+    v = np.array([0.3, 0.1])
+    u = -v / 0.1
+    s = r.step([0, 0, *v], u)
+    assert s[2] == 0.0 and s[3] == 0.0
+
+
+def test_step_refuses_control_over_a_max():
+    r = S.PointMass(0.5, 3.0, 0.1)
+    with pytest.raises(S.InvalidInputError, match="control"):
+        r.step([0, 0, 0, 0], [3.0, 0.1])
+
+
+def test_values_are_immutable():
+    r = S.PointMass(0.5, 3.0, 0.1)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        r.radius = 1.0  # type: ignore[misc]
+    p = S.LinearPrediction([0, 0], [1, 0], 1.0)
+    with pytest.raises(ValueError):
+        p.position0[0] = 5.0
+
+
+@given(sst.predictions(max_speed=6.0), st.lists(st.floats(0, 30), min_size=2, max_size=20))
+def test_speed_bound_is_a_lipschitz_constant(pred, ts):
+    t = np.array(sorted(ts))
+    b = pred.positions(t)
+    moved = np.hypot(*np.diff(b, axis=0).T)
+    assert np.all(moved <= pred.speed_bound * np.diff(t) + 1e-9)
+
+
+@given(sst.predictions(), st.floats(0, 10), st.lists(st.floats(0, 20), min_size=1, max_size=10))
+def test_shifted_prediction_is_the_same_motion(pred, dt, ts):
+    t = np.array(ts)
+    assert np.allclose(pred.shifted(dt).positions(t), pred.positions(t + dt), atol=1e-9)
+    assert pred.shifted(dt).speed_bound <= pred.speed_bound + 1e-12
+
+
+@given(sst.predictions(), st.tuples(st.floats(-5, 25), st.floats(-5, 25)), st.floats(0, 8))
+def test_trace_distance_is_exact(pred, point, t0):
+    """Exact distance to {b(t): t >= t0}: never above the truth, and equal to it.
+
+    Truth: dense samples (step 2.5e-4 s at <= 6 m/s, so within 1.5 mm) over the
+    known part; beyond, the motion is linear, |p - b(t)| is convex in t and a
+    bounded Brent search finds its minimum; a periodic trace is the whole path,
+    sampled densely by arc length.
+    """
+    p = np.array(point)
+    d = float(pred.trace_distances(p[None, :], np.array([t0]))[0])
+    if isinstance(pred, S.PeriodicPrediction):
+        if pred.speed == 0.0:
+            pts = pred.positions(np.zeros(1))
+        else:
+            pts = pred.arc_points(np.linspace(0.0, pred.length, 400001))
+        gap = 0.5 * pred.length / 400000
+        truth = float(np.hypot(*(pts - p).T).min())
+    else:
+        t_lin = t0 if isinstance(pred, S.LinearPrediction) else max(t0, pred.horizon)
+        ts = np.linspace(t0, t_lin, max(2, int((t_lin - t0) / 2.5e-4)))
+        truth = float(np.hypot(*(pred.positions(ts) - p).T).min())
+        gap = 6.0 * 2.5e-4
+        f = lambda t: float(np.hypot(*(pred.position(t) - p)))
+        res = minimize_scalar(f, bounds=(t_lin, t_lin + 1e7), method="bounded", options={"xatol": 1e-9})
+        truth = min(truth, res.fun, f(t_lin))
+        gap = max(gap, 1e-6)
+    assert d <= truth + 1e-9
+    assert truth <= d + gap
+
+
+def test_sampled_prediction_interpolates_then_extrapolates():
+    p = S.SampledPrediction([0, 1, 2], [[0, 0], [1, 0], [1, 1]], 0.5)
+    assert p.positions(np.array([0.5, 1.5, 4.0])) == pytest.approx(np.array([[0.5, 0], [1, 0.5], [1, 3]]))
+    assert p.speed_bound == 1.0 and p.horizon == 2.0
+    assert float(p.trace_distances(np.array([[3.0, 10.0]]), np.array([0.0]))[0]) == pytest.approx(2.0)
+
+
+def test_periodic_prediction_goes_round_at_constant_speed():
+    p = S.PeriodicPrediction([[0, 0], [2, 0], [2, 2], [0, 2]], speed=1.0, radius=0.5, phase=1.0)
+    assert p.length == 8.0
+    assert p.positions(np.array([0.0, 1.0, 2.0, 8.0])) == pytest.approx(np.array([[1, 0], [2, 0], [2, 1], [1, 0]]))
+    assert float(p.trace_distances(np.array([[1.0, 1.0]]), np.array([50.0]))[0]) == pytest.approx(1.0)
+
+
+@given(sst.worlds())
+def test_world_model_round_trips_through_dict(world):
+    again = S.WorldModel.from_dict(world.to_dict())
+    assert again.to_dict() == world.to_dict() and again.digest() == world.digest()
