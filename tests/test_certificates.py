@@ -1,0 +1,133 @@
+"""SPEC §8: certificates round-trip through JSON and every false claim is rejected."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+import safety as S
+from proofs import CertificateRejected, ReferenceChecker, check_certificate
+from safety import strategies as sst
+
+ROBOT = S.PointMass(0.5, 3.0, 0.1, 5.0)
+CHECK = S.ICSChecker(ROBOT)
+WORLD = S.WorldModel([S.LinearPrediction([8.0, 5.0], [-1.0, 0.0], 1.0),
+                      S.SampledPrediction([0, 1, 2], [[2, 9], [3, 8], [3, 7]], 0.8),
+                      S.PeriodicPrediction([[12, 2], [16, 2], [16, 8]], 2.0, 1.0)],
+                     S.Workspace(0, 0, 20, 12))
+STATE = np.array([5.0, 5.0, 1.5, 0.5])
+CONTROL = np.array([0.5, -1.0])
+
+
+@pytest.fixture(scope="module")
+def cert():
+    c = S.certify(CHECK, STATE, CONTROL, WORLD)
+    assert isinstance(c, S.Certificate), c
+    return c
+
+
+def test_certificate_is_accepted_and_self_checks(cert):
+    check_certificate(cert, WORLD)
+    cert.check(WORLD, robot=ROBOT)
+    assert cert.clearance > cert.margin
+
+
+def test_json_round_trip_is_exact(cert):
+    text = cert.to_json()
+    back = S.Certificate.from_json(text)
+    assert back.to_json() == text
+    for f in dataclasses.fields(cert):
+        a, b = getattr(cert, f.name), getattr(back, f.name)
+        if isinstance(a, np.ndarray):
+            assert a.dtype == b.dtype and np.array_equal(a, b)
+        else:
+            assert a == b
+    check_certificate(back, WORLD)
+    json.loads(text)  # standard JSON (no NaN / Infinity tokens)
+
+
+def _tampered(cert, path, value):
+    d = json.loads(cert.to_json())
+    node = d
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value(node[path[-1]]) if callable(value) else value
+    return S.Certificate.from_dict(d)
+
+
+TAMPERINGS = [
+    (("state", 0), lambda x: x + 0.01),
+    (("state", 3), lambda x: x - 0.2),
+    (("control", 0), lambda x: x + 0.01),
+    (("control",), [4.0, 0.0]),
+    (("next_state", 1), lambda x: x + 1e-6),
+    (("witness",), lambda w: [(w[0] + 1) % 16, max(w[1], 1)]),
+    (("witness",), lambda w: [w[0], min(w[1] + 1, 10)] if w[1] < 10 else [w[0], 0]),
+    (("witness",), [3, 11]),
+    (("margin",), -1.0),
+    (("margin",), lambda m: 1e3),
+    (("clearance",), lambda c: c + 0.5),
+    (("robot", "radius"), lambda r: r + 5.0),
+    (("robot", "a_max"), lambda a: a * 0.5),
+    (("robot", "dt"), lambda d: d * 1.1),
+    (("robot", "v_max"), 0.1),
+    (("substeps",), 1),
+    (("distances", 0, 3), lambda x: x + 0.5),
+    (("distances", 2, 0), lambda x: x - 1e-3),
+    (("obstacle_speed_bounds", 0), 0.0),
+    (("robot_speed_bounds", 2), 0.0),
+    (("rest_distances", 1), lambda x: x + 100.0),
+    (("rest_point", 0), lambda x: x + 0.1),
+    (("wall_clearance",), lambda x: x + 100.0),
+    (("times", 3), lambda x: x + 1e-3),
+    (("world_digest",), "0" * 64),
+]
+
+
+@pytest.mark.parametrize("path,value", TAMPERINGS, ids=[".".join(map(str, p)) for p, _ in TAMPERINGS])
+def test_tampered_certificate_is_rejected(cert, path, value):
+    bad = _tampered(cert, path, value)
+    with pytest.raises(CertificateRejected):
+        check_certificate(bad, WORLD)
+
+
+def test_certificate_for_another_world_or_robot_is_rejected(cert):
+    other = S.WorldModel(WORLD.obstacles[:2], WORLD.workspace)
+    with pytest.raises(CertificateRejected, match="digest"):
+        check_certificate(cert, other)
+    with pytest.raises(CertificateRejected, match="robot"):
+        check_certificate(cert, WORLD, robot=S.PointMass(0.6, 3.0, 0.1, 5.0))
+
+
+def test_refusals_say_why():
+    assert S.certify(CHECK, STATE, [3.5, 0.0], WORLD).reason == "control_bound"
+    assert S.certify(CHECK, [5, 5, 4.9, 0], [3.0, 0.0], WORLD).reason == "speed_bound"
+    hit = S.WorldModel([S.LinearPrediction([5.2, 5.0], [0.0, 0.0], 1.0)])
+    assert S.certify(CHECK, STATE, CONTROL, hit).reason == "transition_collides"
+    wall = S.WorldModel([], S.Workspace(0, 0, 5.5 + 0.8, 10))
+    r = S.certify(CHECK, [5.0, 5.0, 3.0, 0.0], [3.0, 0.0], wall)
+    assert r.reason == "next_state_ics" and not r.ok
+
+
+@settings(max_examples=60)
+@given(sst.robots(), sst.worlds(max_speed=8.0), st.data())
+def test_every_certificate_is_accepted_and_a_stronger_claim_is_not(robot, world, data):
+    checker = S.ICSChecker(robot)
+    s = data.draw(sst.states(robot, world))
+    u = data.draw(sst.controls(robot))
+    c = S.certify(checker, s, u, world)
+    if not c.ok:
+        return
+    check_certificate(c, world, robot=robot)
+    # the claim equals the reference's bound of the same path; claiming more is false
+    ref = ReferenceChecker(robot, checker.maneuvers)
+    true_bound = min(ref.transition_clearance(s, u, world),
+                     ref.maneuver_clearance(c.next_state, c.witness, world.shifted(robot.dt)))
+    assert c.clearance <= true_bound + 1e-9
+    if true_bound == float("inf"):  # an empty, unbounded world: no claim can be stronger
+        return
+    lie = dataclasses.replace(c, clearance=true_bound + data.draw(st.floats(1e-6, 10.0)))
+    with pytest.raises(CertificateRejected):
+        check_certificate(lie, world)

@@ -1,0 +1,62 @@
+"""SPEC §5: the fast engine's verdicts equal the reference checker's on every input.
+
+Verdicts must be identical; the fast witness must be certified by the reference,
+and the fast clearance must be a lower bound of the reference's c(e).
+"""
+
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+import safety as S
+from proofs import ReferenceChecker
+from safety import strategies as sst
+
+
+def _agree(robot, fam, world, s, hint=None, substeps=4):
+    fast = S.ICSChecker(robot, fam, substeps=substeps)
+    ref = ReferenceChecker(robot, fam, substeps=substeps)
+    a = fast.check(s, world, hint=hint)
+    b = ref.check(s, world)
+    assert a.is_ics == b.is_ics, (s, a, b)
+    if not a.is_ics:
+        c = ref.maneuver_clearance(s, a.witness, world)
+        assert c > ref.margin
+        assert a.clearance <= c + 1e-9
+    return a
+
+
+@settings(max_examples=400)
+@given(sst.robots(), sst.worlds(max_obstacles=5, max_speed=8.0), st.data())
+def test_fast_equals_reference(robot, world, data):
+    fam = S.BrakingManeuvers(data.draw(st.integers(1, 16)), data.draw(st.integers(0, 6)))
+    s = data.draw(sst.states(robot, world))
+    hint = data.draw(st.none() | st.sampled_from(fam.maneuvers))
+    _agree(robot, fam, world, s, hint, substeps=data.draw(st.integers(1, 6)))
+
+
+def test_fast_equals_reference_on_many_benchmark_like_states():
+    """2000 states near 8 obstacles of all kinds in a closed 40 m x 40 m box (seeded)."""
+    rng = np.random.default_rng(12345)
+    robot = S.PointMass(0.5, 3.0, 0.1, 5.0)
+    fam = S.BrakingManeuvers(8, 4)
+    ics = 0
+    for trial in range(40):
+        obs = []
+        for _ in range(8):
+            kind = rng.integers(3)
+            p = rng.uniform(0, 40, 2)
+            if kind == 0:
+                obs.append(S.LinearPrediction(p, rng.uniform(-6, 6, 2), rng.uniform(0.5, 1.5)))
+            elif kind == 1:
+                t = np.concatenate([[0.0], np.sort(rng.uniform(0, 3, 4))])
+                steps = rng.uniform(-6, 6, (4, 2)) * np.diff(t)[:, None]
+                obs.append(S.SampledPrediction(t, np.vstack([p, p + np.cumsum(steps, axis=0)]), 1.0))
+            else:
+                obs.append(S.PeriodicPrediction(rng.uniform(0, 40, (5, 2)), rng.uniform(0, 8), 1.0, rng.uniform(0, 50)))
+        world = S.WorldModel(obs, S.Workspace(0, 0, 40, 40))
+        for _ in range(50):
+            c = obs[rng.integers(len(obs))].position(0.0) + rng.normal(0, 3, 2)
+            ang = rng.uniform(0, 2 * np.pi)
+            s = np.array([*c, *(rng.uniform(0, 5) * np.array([np.cos(ang), np.sin(ang)]))])
+            ics += _agree(robot, fam, world, s).is_ics
+    assert 0 < ics < 2000  # both kinds of verdict were exercised

@@ -1,0 +1,59 @@
+"""SPEC §6: the Safe Control Kernel theorem and its corollary, as properties over random worlds."""
+
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+import safety as S
+from proofs import ReferenceChecker
+from safety import strategies as sst
+from tests.truth import true_clearance
+
+
+@settings(max_examples=150)
+@given(sst.robots(), sst.worlds(max_speed=8.0), st.data())
+def test_kernel_theorem(robot, world, data):
+    """s outside ICS_E with witness e => first control u of e is in Kernel(s), the transition is
+    collision-free and s' = step(s, u) is outside ICS_E under the shifted (time-consistent) model,
+    with the tail of e as witness - each checked by the reference checker."""
+    fam = S.BrakingManeuvers(data.draw(st.integers(1, 16)), data.draw(st.integers(0, 8)))
+    checker = S.ICSChecker(robot, fam)
+    ref = ReferenceChecker(robot, fam)
+    s = data.draw(sst.states(robot, world))
+    v = checker.check(s, world)
+    if v.is_ics:
+        return
+    plan = fam.plan(robot, s)
+    i = fam.index(v.witness)
+    u = plan.controls[0, i] if plan.n_periods[i] else np.zeros(2)
+    kernel = checker.kernel(s)
+    assert np.any(np.all(np.abs(kernel - u) <= 1e-12, axis=1)), "first control of the witness is in Kernel(s)"
+    assert ref.transition_clearance(s, u, world) > ref.margin
+    assert checker.transition_clearance(s, u, world) > checker.margin
+    s1 = robot.step(s, u)
+    w1 = world.shifted(robot.dt)
+    assert ref.maneuver_clearance(s1, fam.tail(v.witness), w1) > ref.margin, "the tail of e is certified at s'"
+    assert not ref.check(s1, w1).is_ics
+    assert not checker.check(s1, w1).is_ics
+
+
+@settings(max_examples=20)
+@given(sst.robots(v_max=(2.0, 6.0), allow_no_cap=False),
+       sst.worlds(max_obstacles=4, max_speed=6.0, kinds=("linear", "periodic")), st.data())
+def test_following_the_kernel_never_collides(robot, world, data):
+    """Corollary (motion safety): from a state outside ICS_E, always applying the first control of the
+    current witness keeps the robot collision-free, checked on the true (time-consistent) motion."""
+    checker = S.ICSChecker(robot)
+    s = data.draw(sst.states(robot, world))
+    v = checker.check(s, world)
+    if v.is_ics:
+        return
+    for _ in range(60):
+        assert not v.is_ics
+        plan = checker.maneuvers.plan(robot, s)
+        i = checker.maneuvers.index(v.witness)
+        u = plan.controls[0, i] if plan.n_periods[i] else np.zeros(2)
+        # the true motion over this period, densely: the witness itself covers it
+        assert true_clearance(robot, checker.maneuvers, s, v.witness, world, horizon_after_stop=0.0) > 0
+        s = robot.step(s, u)
+        world = world.shifted(robot.dt)
+        v = checker.check(s, world, hint=checker.maneuvers.tail(v.witness))
