@@ -151,6 +151,23 @@ class ICSChecker:
                             admitted=np.ones(C, bool), stops=p1)
         return self._clearances(plan, np.arange(C), world, frame, rest=False)
 
+    def plan_clearances(self, plan: ManeuverPlan, world: WorldModel, rest: bool = True) -> np.ndarray:
+        """Clearance lower bounds of every row of ``plan`` (no early exit); ``rest=False`` drops the
+        rest phase, i.e. truncates the look-ahead at each row's stop (TVDW's ``t_B``)."""
+        _check_world(world)
+        n = plan.n_periods.shape[0]
+        frame = self._frame(world, int(plan.n_periods.max()) if n else 0)
+        return self._clearances(plan, np.arange(n), world, frame, rest=rest)
+
+    def best_clearance(self, state: object, world: WorldModel) -> float:
+        """``max`` over E(s) of ``c(e)`` (all maneuvers, no early exit): how close ``s`` is to leaving ICS_E."""
+        s = self.robot.state(state)
+        _check_world(world)
+        plan = self.maneuvers.plan(self.robot, s)
+        idx = np.nonzero(plan.admitted)[0]
+        frame = self._frame(world, int(plan.n_periods.max()))
+        return float(self._clearances(plan, idx, world, frame).max())
+
     def kernel(self, state: object) -> np.ndarray:
         """``Kernel(s)``: first controls of all maneuvers in E(s), shape (n, 2) (SPEC §6)."""
         return self.maneuvers.kernel(self.robot, state)

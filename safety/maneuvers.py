@@ -32,7 +32,7 @@ from . import _validate as V
 from .errors import InvalidInputError
 from .robot import PointMass, zoh_step
 
-__all__ = ["BrakingManeuvers", "ManeuverPlan"]
+__all__ = ["BrakingManeuvers", "ManeuverPlan", "integrate"]
 
 Maneuver = tuple[int, int]
 
@@ -116,41 +116,10 @@ class BrakingManeuvers:
         """Integrate every maneuver of the family from ``state`` (vectorised over maneuvers)."""
         s = robot.state(state)
         ids = np.array(self.maneuvers, dtype=int)
-        M = ids.shape[0]
-        ks = ids[:, 1]
         u_sw = robot.a_max * self._units[ids[:, 0]]  # type: ignore[attr-defined]
-        p = np.tile(s[:2], (M, 1))
-        v = np.tile(s[2:], (M, 1))
-        starts = [np.hstack([p, v])]
-        controls = []
-        n_periods = np.zeros(M, dtype=int)
-        admitted = np.ones(M, dtype=bool)
-        dt, a = robot.dt, robot.a_max
-        period = 0
-        while True:
-            speed = np.hypot(v[:, 0], v[:, 1])
-            swerving = ks > period
-            braking = ~swerving & (speed > 0.0)
-            if not (swerving.any() or braking.any()):
-                break
-            safe = np.where(speed > 0.0, speed, 1.0)
-            c = np.minimum(a, speed / dt)
-            u = np.where(swerving[:, None], u_sw, np.where(braking[:, None], -(c / safe)[:, None] * v, 0.0))
-            last = braking & (speed <= a * dt)
-            p, v = zoh_step(p, v, u, dt)
-            v[last] = 0.0
-            n_periods += (swerving | braking)
-            if robot.v_max is not None:
-                sp = np.hypot(v[:, 0], v[:, 1])
-                admitted &= ~swerving | (sp <= robot.v_max * (1.0 + 1e-9))
-            controls.append(u)
-            starts.append(np.hstack([p, v]))
-            period += 1
-        admitted[0] = True  # the pure brake never speeds up
-        st = np.array(starts)
-        ctrl = np.array(controls) if controls else np.zeros((0, M, 2))
-        return ManeuverPlan(ids=ids, starts=st, controls=ctrl, n_periods=n_periods,
-                            admitted=admitted, stops=st[-1, :, :2].copy())
+        plan = integrate(robot, s, u_sw, ids[:, 1], ids)
+        plan.admitted[0] = True  # the pure brake never speeds up
+        return plan
 
     def controls(self, robot: PointMass, state: object, maneuver: Maneuver) -> np.ndarray:
         """The zero-order-hold control sequence of ``e(j, k)`` from ``state``: shape (n, 2)."""
@@ -190,3 +159,45 @@ class BrakingManeuvers:
                 if robot.speed_ok(float(np.hypot(*(s[2:] + u * robot.dt)))):
                     out.append(u)
         return np.array(out)
+
+
+def integrate(robot: PointMass, state: np.ndarray, u_first: np.ndarray, ks: np.ndarray,
+              ids: np.ndarray | None = None) -> ManeuverPlan:
+    """Integrate, for each row m, "apply ``u_first[m]`` for ``ks[m]`` periods, then brake to rest".
+
+    This is ``e(j, k)`` for ``u_first = u_j``; with ``ks = 1`` and arbitrary
+    controls it is TVDW's "reach the candidate velocity, then brake" (SPEC §7).
+    ``admitted[m]``: every period-end speed of the first phase is ``<= v_max``.
+    """
+    M = u_first.shape[0]
+    p = np.tile(state[:2], (M, 1))
+    v = np.tile(state[2:], (M, 1))
+    starts = [np.hstack([p, v])]
+    controls = []
+    n_periods = np.zeros(M, dtype=int)
+    admitted = np.ones(M, dtype=bool)
+    dt, a = robot.dt, robot.a_max
+    period = 0
+    while True:
+        speed = np.hypot(v[:, 0], v[:, 1])
+        swerving = ks > period
+        braking = ~swerving & (speed > 0.0)
+        if not (swerving.any() or braking.any()):
+            break
+        safe = np.where(speed > 0.0, speed, 1.0)
+        c = np.minimum(a, speed / dt)
+        u = np.where(swerving[:, None], u_first, np.where(braking[:, None], -(c / safe)[:, None] * v, 0.0))
+        last = braking & (speed <= a * dt)
+        p, v = zoh_step(p, v, u, dt)
+        v[last] = 0.0
+        n_periods += (swerving | braking)
+        if robot.v_max is not None:
+            sp = np.hypot(v[:, 0], v[:, 1])
+            admitted &= ~swerving | (sp <= robot.v_max * (1.0 + 1e-9))
+        controls.append(u)
+        starts.append(np.hstack([p, v]))
+        period += 1
+    st = np.array(starts)
+    ctrl = np.array(controls) if controls else np.zeros((0, M, 2))
+    return ManeuverPlan(ids=np.zeros((M, 2), int) if ids is None else ids, starts=st, controls=ctrl,
+                        n_periods=n_periods, admitted=admitted, stops=st[-1, :, :2].copy())

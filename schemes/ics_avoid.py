@@ -1,0 +1,72 @@
+"""ICS-AVOID (Martinez-Gomez & Fraichard 2009, [10]; paper §II.C).
+
+Candidates: the shared sampled controls **plus** ``Kernel(s)`` (SPEC §6). A
+control ``u`` is admissible if the transition ``s -> s' = step(s, u)`` is
+certified collision-free and ``s'`` is not in ``ICS_E`` under the model seen
+from ``t0 + dt`` (``world.shifted(dt)``): the scheme reasons over an infinite
+horizon. Candidates are tried in objective order and the first admissible one
+is taken; by the kernel theorem some candidate is admissible whenever ``s`` is
+outside ``ICS_E`` and the model is time-consistent.
+
+Speed-ups that keep the meaning: all transitions are checked at once; the tail
+of the last witness is tried first in each ICS check (warm start).
+
+Fallback (nothing admissible): among the kernel controls with a certified
+transition (or all kernel controls if none), the one whose next state has the
+largest best-maneuver clearance ``max_e c(e)`` (closest to leaving ICS_E).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from safety import BrakingManeuvers, ICSChecker, PointMass, WorldModel
+from safety.checker import DEFAULT_MARGIN
+
+from .base import Decision, Scheme, objective, preferred_velocity
+
+__all__ = ["ICSAvoid"]
+
+
+class ICSAvoid(Scheme):
+    name = "ICS-AVOID"
+
+    def __init__(self, robot: PointMass, maneuvers: BrakingManeuvers | None = None, *,
+                 substeps: int = 4, margin: float = DEFAULT_MARGIN, **kw):
+        super().__init__(robot, **kw)
+        self.checker = ICSChecker(robot, maneuvers, substeps=substeps, margin=margin)
+        self._hint: tuple[int, int] | None = None
+
+    def reset(self) -> None:
+        self._hint = None
+
+    def decide(self, state: object, goal: object, world: WorldModel) -> Decision:
+        s, g = self._inputs(state, goal, world)
+        robot, checker = self.robot, self.checker
+        kernel = checker.kernel(s)
+        sampled = self.candidates(s)
+        cands = np.vstack([sampled, kernel])
+        is_kernel = np.r_[np.zeros(len(sampled), bool), np.ones(len(kernel), bool)]
+        order = np.argsort(objective(robot, s, cands, preferred_velocity(robot, s, g, self.speed)), kind="stable")
+        tc = checker.transitions_clearance(s, cands, world)
+        v1 = s[2:][None, :] + cands * robot.dt
+        speed_ok = np.array([robot.speed_ok(float(x)) for x in np.hypot(*v1.T)])
+        w1 = world.shifted(robot.dt)
+        evaluated = 0
+        for i in order:
+            if not (tc[i] > checker.margin and speed_ok[i]):
+                continue
+            evaluated += 1
+            verdict = checker.check(robot.step(s, cands[i]), w1, hint=self._hint)
+            if not verdict.is_ics:
+                self._hint = checker.maneuvers.tail(verdict.witness)  # type: ignore[arg-type]
+                return Decision(cands[i].copy(), True, len(cands), evaluated, min(float(tc[i]), verdict.clearance),
+                                verdict.witness)
+        # best effort
+        pool = np.nonzero(is_kernel & (tc > checker.margin) & speed_ok)[0]
+        if not len(pool):
+            pool = np.nonzero(is_kernel)[0]
+        scores = [min(float(tc[i]), checker.best_clearance(robot.step(s, cands[i]), w1)) for i in pool]
+        i = int(pool[int(np.argmax(scores))])
+        self._hint = None
+        return Decision(cands[i].copy(), False, len(cands), evaluated + len(pool), float(max(scores)))

@@ -1,0 +1,80 @@
+"""NLVO: Non-Linear Velocity Obstacle (Large, Laugier & Shiller 2005; paper §II.B, eq. 3).
+
+``NLVO = U_{t0 <= t <= t0 + t_H} B(t) / (t - t0)``: velocity ``v`` is forbidden if
+moving from the current position at constant ``v`` meets a predicted obstacle
+(grown by ``r_A``) at some ``t`` in ``[t0, t0 + t_H]``, or leaves the workspace
+by then. The candidate velocities are ``v_c + u dt`` for the shared candidate
+controls (the dynamic window); the admissible one nearest to ``v_pref`` is
+taken. ``t_H = t_F`` as in the paper (§V); with full knowledge (``t_F = inf``)
+the horizon must still be finite (every velocity eventually collides in a
+closed workspace, paper §II.B), and the caller chooses it.
+
+"Meets" is checked soundly in continuous time: samples every ``h`` on
+``[0, t_H]`` with the Lipschitz bound of SPEC §5 (``L = |v| + w_i``); walls by
+the exact end point of the straight segment.
+
+Fallback (nothing admissible): the velocity with the largest clearance bound.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from safety import PointMass, WorldModel
+from safety import _validate as V
+from safety.checker import DEFAULT_MARGIN
+
+from .base import Decision, Scheme, objective, preferred_velocity
+
+__all__ = ["NLVO"]
+
+
+class NLVO(Scheme):
+    name = "NLVO"
+
+    def __init__(self, robot: PointMass, t_horizon: float = 5.0, *, step: float | None = None,
+                 margin: float = DEFAULT_MARGIN, **kw):
+        super().__init__(robot, **kw)
+        self.t_horizon = V.real("t_horizon", t_horizon, positive=True)
+        self.h = V.real("step", robot.dt / 4 if step is None else step, positive=True)
+        self.margin = margin
+
+    def velocity_clearances(self, state: np.ndarray, velocities: np.ndarray, world: WorldModel) -> np.ndarray:
+        """Clearance lower bound of ``p + v t``, ``t in [0, t_H]``, for each row of ``velocities``."""
+        n = max(1, math.ceil(self.t_horizon / self.h - 1e-9))
+        t = np.minimum(np.arange(n + 1) * self.h, self.t_horizon)
+        hs = np.diff(t)
+        p = state[:2]
+        pos = p[None, None, :] + velocities[:, None, :] * t[None, :, None]          # (C, G, 2)
+        speed = np.hypot(*velocities.T)                                               # (C,)
+        clr = np.full(len(velocities), np.inf)
+        for o in world.obstacles:
+            b = o.positions(t)
+            d = np.hypot(pos[..., 0] - b[None, :, 0], pos[..., 1] - b[None, :, 1])
+            L = speed[:, None] + o.speed_bound
+            bound = 0.5 * (d[:, :-1] + d[:, 1:] - L * hs[None, :]) - (self.robot.radius + o.radius)
+            clr = np.minimum(clr, bound.min(axis=1))
+        ws = world.workspace
+        if ws is not None:
+            r = self.robot.radius
+            end = pos[:, -1]
+            lo, hi = np.minimum(p[None], end), np.maximum(p[None], end)
+            clr = np.minimum.reduce([clr, lo[:, 0] - r - ws.xmin, lo[:, 1] - r - ws.ymin,
+                                     ws.xmax - hi[:, 0] - r, ws.ymax - hi[:, 1] - r])
+        return clr
+
+    def decide(self, state: object, goal: object, world: WorldModel) -> Decision:
+        s, g = self._inputs(state, goal, world)
+        cands = self.candidates(s)
+        order = np.argsort(objective(self.robot, s, cands, preferred_velocity(self.robot, s, g, self.speed)),
+                           kind="stable")
+        cands = cands[order]
+        clr = self.velocity_clearances(s, s[2:][None, :] + cands * self.robot.dt, world)
+        ok = np.nonzero(clr > self.margin)[0]
+        if len(ok):
+            i = int(ok[0])
+            return Decision(cands[i].copy(), True, len(cands), len(cands), float(clr[i]))
+        i = int(np.argmax(clr))
+        return Decision(cands[i].copy(), False, len(cands), len(cands), float(clr[i]))

@@ -1,0 +1,47 @@
+"""TVDW: Time-Varying Dynamic Window (Seder & Petrovic 2007; paper §II.A, eq. 1-2).
+
+Holonomic point-mass version (SPEC §7). The dynamic window is the set of
+velocities reachable in one period, ``{ v : |v - v_c| <= a_max dt, |v| <= v_max }``,
+i.e. ``v = v_c + u dt`` for the shared candidate controls. A velocity is
+admissible if reaching it in one period and then braking straight to rest
+collides with no predicted obstacle (or wall) **within the braking time**
+``t_B``: the look-ahead ends when the robot stops (paper §III, Fig. 3), and
+whatever happens after is ignored. Collision checking is the library's sound
+continuous-time bound (SPEC §5) truncated at the stop.
+
+Fallback (nothing admissible): the candidate with the largest truncated clearance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from safety import BrakingManeuvers, ICSChecker, PointMass, WorldModel
+from safety.maneuvers import integrate
+
+from .base import Decision, Scheme, objective, preferred_velocity
+
+__all__ = ["TVDW"]
+
+
+class TVDW(Scheme):
+    name = "TVDW"
+
+    def __init__(self, robot: PointMass, *, substeps: int = 4, **kw):
+        super().__init__(robot, **kw)
+        self.checker = ICSChecker(robot, BrakingManeuvers(1, 0), substeps=substeps)
+
+    def decide(self, state: object, goal: object, world: WorldModel) -> Decision:
+        s, g = self._inputs(state, goal, world)
+        cands = self.candidates(s)
+        order = np.argsort(objective(self.robot, s, cands, preferred_velocity(self.robot, s, g, self.speed)),
+                           kind="stable")
+        cands = cands[order]
+        plan = integrate(self.robot, s, cands, np.ones(len(cands), dtype=int))
+        clr = self.checker.plan_clearances(plan, world, rest=False)
+        ok = np.nonzero(clr > self.checker.margin)[0]
+        if len(ok):
+            i = int(ok[0])
+            return Decision(cands[i].copy(), True, len(cands), len(cands), float(clr[i]))
+        i = int(np.argmax(clr))
+        return Decision(cands[i].copy(), False, len(cands), len(cands), float(clr[i]))
