@@ -71,6 +71,84 @@ class _Frame:
     obs_pos: np.ndarray      # (N, G, 2)
     w: np.ndarray            # (N,)
     R: np.ndarray            # (N,) r_A + r_i
+    pack: "_Pack | None"     # packed traces, or None to call each prediction
+
+
+@dataclass(frozen=True)
+class _Pack:
+    """Every obstacle's trace (segments and tail ray) in flat arrays, for vectorised rest distances."""
+
+    ta: np.ndarray           # (S,) segment k is travelled during [ta, tb] (-inf, inf: always ahead)
+    tb: np.ndarray
+    a: np.ndarray            # (S, 2)
+    b: np.ndarray
+    starts: np.ndarray       # (K,) first segment of each obstacle that has segments
+    counts: np.ndarray       # (K,) its number of segments
+    owners: np.ndarray       # (K,) those obstacles
+    box_lo: np.ndarray       # (K, 2) bounding box of its segments
+    box_hi: np.ndarray
+    ray_t: np.ndarray        # (N,)
+    ray_o: np.ndarray        # (N, 2)
+    ray_v: np.ndarray        # (N, 2)
+
+    @staticmethod
+    def build(world: WorldModel) -> "_Pack | None":
+        pieces = [o.trace_pieces() for o in world.obstacles]
+        if not pieces or any(p is None for p in pieces):
+            return None
+        counts = np.array([len(p[0]) for p in pieces], dtype=int)
+        offs = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        has = counts > 0
+        a = np.concatenate([np.reshape(p[2], (-1, 2)) for p in pieces])
+        b = np.concatenate([np.reshape(p[3], (-1, 2)) for p in pieces])
+        lo = np.array([np.minimum(p[2].min(axis=0), p[3].min(axis=0)) for p, h in zip(pieces, has) if h]).reshape(-1, 2)
+        hi = np.array([np.maximum(p[2].max(axis=0), p[3].max(axis=0)) for p, h in zip(pieces, has) if h]).reshape(-1, 2)
+        return _Pack(np.concatenate([p[0] for p in pieces]).astype(float), np.concatenate([p[1] for p in pieces]).astype(float),
+                     a, b, offs[has], counts[has], np.nonzero(has)[0], lo, hi,
+                     np.array([p[4] for p in pieces], float), np.array([p[5] for p in pieces], float).reshape(-1, 2),
+                     np.array([p[6] for p in pieces], float).reshape(-1, 2))
+
+    def rest_distances(self, points: np.ndarray, ts: np.ndarray, enough: np.ndarray) -> np.ndarray:
+        """Distances (C, N) from ``points[c]`` to every trace after ``ts[c]`` (T2): exact, except
+        that a value may be replaced by a lower bound that already exceeds ``enough[n]``."""
+        o = self.ray_o[None] + self.ray_v[None] * np.maximum(0.0, ts[:, None] - self.ray_t[None])[..., None]
+        q = points[:, None, :] - o
+        vv = np.einsum("ni,ni->n", self.ray_v, self.ray_v)
+        sc = np.maximum(0.0, np.einsum("cni,ni->cn", q, self.ray_v) / np.where(vv > 0, vv, 1.0))
+        q = q - sc[..., None] * self.ray_v[None]
+        d = np.hypot(q[..., 0], q[..., 1])
+        if not len(self.owners):
+            return d
+        # broad phase: distance to each obstacle's segment bounding box
+        gap = np.maximum(np.maximum(self.box_lo[None] - points[:, None, :], points[:, None, :] - self.box_hi[None]), 0.0)
+        lb = np.hypot(gap[..., 0], gap[..., 1])                                     # (C, K)
+        own = self.owners
+        d[:, own] = np.minimum(d[:, own], np.where(lb > enough[own][None], lb, np.inf))
+        pc, pk = np.nonzero(lb <= enough[own][None])
+        if not len(pc):
+            return d
+        cnt = self.counts[pk]
+        first = np.cumsum(cnt) - cnt
+        seg = np.arange(int(cnt.sum())) - np.repeat(first, cnt) + np.repeat(self.starts[pk], cnt)
+        row = np.repeat(pc, cnt)
+        t = ts[row]
+        ta, tb = self.ta[seg], self.tb[seg]
+        live = tb > t
+        clip = live & (ta < t) & np.isfinite(ta)
+        span = np.where(clip, tb - ta, 1.0)
+        f = np.where(clip, (t - np.where(clip, ta, 0.0)) / span, 0.0)
+        a0, b0 = self.a[seg], self.b[seg]
+        a = a0 + f[:, None] * (b0 - a0)
+        ab = b0 - a
+        ap = points[row] - a
+        den = np.einsum("si,si->s", ab, ab)
+        num = np.einsum("si,si->s", ap, ab)
+        tt = np.clip(np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0), 0.0, 1.0)
+        r = ap - tt[:, None] * ab
+        ds = np.where(live, np.hypot(r[:, 0], r[:, 1]), np.inf)
+        pair_min = np.minimum.reduceat(ds, first)
+        np.minimum.at(d, (pc, own[pk]), pair_min)
+        return d
 
 
 class ICSChecker:
@@ -106,19 +184,23 @@ class ICSChecker:
                 order.remove(h)
                 order.insert(0, h)
         frame = self._frame(world, int(plan.n_periods.max()))
+        # the rest phase first, for every maneuver at once (cheap, and decisive for many):
+        # a maneuver whose rest clearance is <= margin cannot be certified
+        idx_all = np.array(order, dtype=int)
+        rest = self._rest(plan, idx_all, world, frame)
+        keep = rest > self.margin
+        survivors, rest_of = idx_all[keep], rest[keep]
         done = 0
         sizes = [1, self.chunk]
-        while done < len(order):
-            size = sizes[0] if sizes else len(order)
-            if sizes:
-                sizes.pop(0)
-            idx = np.array(order[done: done + size])
+        while done < len(survivors):
+            size = sizes.pop(0) if sizes else len(survivors)
+            idx = survivors[done: done + size]
+            clr = np.minimum(self._clearances(plan, idx, world, frame, rest=False), rest_of[done: done + size])
             done += len(idx)
-            clr = self._clearances(plan, idx, world, frame)
             best = int(np.argmax(clr))
             if clr[best] > self.margin:
                 return Verdict(False, tuple(int(x) for x in plan.ids[idx[best]]), float(clr[best]), done)
-        return Verdict(True, None, float("-inf"), done)
+        return Verdict(True, None, float("-inf"), len(order))
 
     def maneuver_clearance(self, state: object, maneuver: tuple[int, int], world: WorldModel) -> float:
         """The clearance lower bound ``c(e)`` of one maneuver (``-inf`` if not in E(s))."""
@@ -159,6 +241,21 @@ class ICSChecker:
         frame = self._frame(world, int(plan.n_periods.max()) if n else 0)
         return self._clearances(plan, np.arange(n), world, frame, rest=rest)
 
+    def screen(self, states: np.ndarray, world: WorldModel, maneuvers: list[tuple[int, int]]) -> np.ndarray:
+        """``c(e)`` of each maneuver in ``maneuvers`` from each of ``states`` (C, 4), at once:
+        shape (C, len(maneuvers)), ``-inf`` where a maneuver is not in E(s). No validation (hot path)."""
+        from .maneuvers import integrate
+        C, K = states.shape[0], len(maneuvers)
+        if C == 0 or K == 0:
+            return np.full((C, K), -np.inf)
+        ids = np.array([self.maneuvers.validate(m) for m in maneuvers], dtype=int)
+        u = self.robot.a_max * self.maneuvers._units[ids[:, 0]]  # type: ignore[attr-defined]
+        rows = np.repeat(states, K, axis=0)
+        plan = integrate(self.robot, rows, np.tile(u, (C, 1)), np.tile(ids[:, 1], C))
+        plan.admitted[np.tile(ids[:, 1] == 0, C)] = True
+        clr = self.plan_clearances(plan, world)
+        return np.where(plan.admitted, clr, -np.inf).reshape(C, K)
+
     def best_clearance(self, state: object, world: WorldModel) -> float:
         """``max`` over E(s) of ``c(e)`` (all maneuvers, no early exit): how close ``s`` is to leaving ICS_E."""
         s = self.robot.state(state)
@@ -174,29 +271,39 @@ class ICSChecker:
 
     # -- engine -----------------------------------------------------------
     def _frame(self, world: WorldModel, periods: int) -> _Frame:
+        """Obstacle positions on the grid ``t = p dt + i h`` (cached per model, grown as needed)."""
         m, dt = self.substeps, self.robot.dt
-        h = dt / m
-        t = (np.arange(periods)[:, None] * dt + np.arange(m)[None, :] * h).ravel()
-        t = np.append(t, periods * dt)
-        obs = world.obstacles
-        if obs:
-            pos = np.stack([o.positions(t) for o in obs])
-        else:
-            pos = np.zeros((0, t.shape[0], 2))
-        w = np.array([o.speed_bound for o in obs], dtype=float)
-        R = self.robot.radius + np.array([o.radius for o in obs], dtype=float)
-        return _Frame(t, pos, w, R)
+        key = ("grid", dt, m)
+        cached = world._cache.get(key)
+        if cached is None or cached[0] < periods:
+            P = max(periods, 2 * cached[0] if cached else 32)
+            h = dt / m
+            t = np.append((np.arange(P)[:, None] * dt + np.arange(m)[None, :] * h).ravel(), P * dt)
+            obs = world.obstacles
+            pos = np.stack([o.positions(t) for o in obs]) if obs else np.zeros((0, t.shape[0], 2))
+            w = np.array([o.speed_bound for o in obs], dtype=float)
+            rad = np.array([o.radius for o in obs], dtype=float)
+            if "pack" not in world._cache:
+                world._cache["pack"] = _Pack.build(world)
+            cached = (P, t, pos, w, rad)
+            world._cache[key] = cached
+        P, t, pos, w, rad = cached
+        G = periods * m + 1
+        return _Frame(t[:G], pos[:, :G], w, self.robot.radius + rad, world._cache["pack"])
 
     def _clearances(self, plan: ManeuverPlan, idx: np.ndarray, world: WorldModel, frame: _Frame,
                     rest: bool = True) -> np.ndarray:
-        """``c(e)`` for maneuvers ``idx`` of ``plan`` (exactly the meaning in the module docstring)."""
+        """``c(e)`` for maneuvers ``idx`` of ``plan`` (the meaning in the module docstring).
+
+        The result may be *lower* than ``c(e)`` (never higher) where culling replaced an
+        obstacle's exact interval bounds by a cheaper lower bound that already exceeds the margin.
+        """
         m, dt = self.substeps, self.robot.dt
         h = dt / m
         n = plan.n_periods[idx]                       # (C,)
         P = int(n.max()) if len(idx) else 0
         C = len(idx)
         clr = np.full(C, np.inf)
-        # robot samples on the grid: (C, G, 2) and speeds (C, G)
         G = P * m + 1
         if P > 0:
             st = plan.starts[:P, idx]                 # (P, C, 4)
@@ -210,38 +317,46 @@ class ICSChecker:
             vel = np.concatenate([vel.transpose(1, 0, 2, 3).reshape(C, P * m, 2),
                                   plan.starts[P, idx][:, None, 2:]], axis=1)
             speed = np.hypot(vel[..., 0], vel[..., 1])
-            # samples past a maneuver's stop repeat the stop (masked out below)
-            live = np.arange(G - 1)[None, :] < (n * m)[:, None]          # (C, G-1) intervals
-            lspeed = np.maximum(speed[:, :-1], speed[:, 1:])              # (C, G-1)
+            live = np.arange(G - 1)[None, :] < (n * m)[:, None]          # (C, G-1) intervals in the moving phase
+            lspeed = np.where(live, np.maximum(speed[:, :-1], speed[:, 1:]), 0.0)
             N = frame.obs_pos.shape[0]
             if N:
                 B = frame.obs_pos[:, :G]                                  # (N, G, 2)
-                # broad phase: |p - b| >= |b - p0| - rho on every sample
+                # broad phase (T8): |p(t_g) - b(t_g)| >= |b(t_g) - p0| - rho_c on every sample
                 p0 = plan.starts[0, idx[0], :2]
-                rho = float(np.max(np.hypot(pos[..., 0] - p0[0], pos[..., 1] - p0[1])))
-                dB = np.hypot(B[..., 0] - p0[0], B[..., 1] - p0[1]).min(axis=1) - rho   # (N,)
-                lmax = float(lspeed.max()) + frame.w
-                lower = dB - 0.5 * lmax * h - frame.R                                      # (N,)
+                rho = np.hypot(pos[..., 0] - p0[0], pos[..., 1] - p0[1]).max(axis=1)          # (C,)
+                dB = np.hypot(B[..., 0] - p0[0], B[..., 1] - p0[1]).min(axis=1)               # (N,)
+                lower = (dB[None, :] - rho[:, None] - 0.5 * (lspeed.max(axis=1)[:, None] + frame.w[None, :]) * h
+                         - frame.R[None, :])                                                   # (C, N)
                 near = lower <= self.margin
-                if np.any(~near):
-                    clr = np.minimum(clr, lower[~near].min())
-                ni = np.nonzero(near)[0]
-                if len(ni):
-                    diff = pos[:, None, :, :] - B[None, ni, :, :]                  # (C, n, G, 2)
+                far = np.where(near, np.inf, lower).min(axis=1)
+                clr = np.minimum(clr, far)
+                ci, oi = np.nonzero(near)
+                if len(ci):
+                    diff = pos[ci] - B[oi]                                                      # (K, G, 2)
                     d = np.hypot(diff[..., 0], diff[..., 1])
-                    L = lspeed[:, None, :] + frame.w[None, ni, None]
-                    bound = 0.5 * (d[..., :-1] + d[..., 1:] - L * h) - frame.R[None, ni, None]
-                    bound = np.where(live[:, None, :], bound, np.inf)
-                    clr = np.minimum(clr, bound.min(axis=(1, 2)))
+                    L = lspeed[ci] + frame.w[oi, None]
+                    bound = 0.5 * (d[:, :-1] + d[:, 1:] - L * h) - frame.R[oi, None]
+                    bound = np.where(live[ci], bound, np.inf).min(axis=1)                       # (K,)
+                    np.minimum.at(clr, ci, bound)
             clr = np.minimum(clr, self._walls(plan, idx, world))
         elif world.workspace is not None:
             clr = np.minimum(clr, self._walls(plan, idx, world))
         if rest:
-            stops = plan.stops[idx]
-            t_stop = n * dt
-            for i, o in enumerate(world.obstacles):
-                clr = np.minimum(clr, o.trace_distances(stops, t_stop) - frame.R[i])
+            clr = np.minimum(clr, self._rest(plan, idx, world, frame))
         return clr
+
+    def _rest(self, plan: ManeuverPlan, idx: np.ndarray, world: WorldModel, frame: _Frame) -> np.ndarray:
+        """Rest-phase clearance (T2) of maneuvers ``idx``: exact, or a lower bound above the margin."""
+        if not world.obstacles or not len(idx):
+            return np.full(len(idx), np.inf)
+        stops = plan.stops[idx]
+        t_stop = (plan.n_periods[idx] * self.robot.dt).astype(float)
+        if frame.pack is not None:
+            d = frame.pack.rest_distances(stops, t_stop, frame.R + self.margin)
+        else:
+            d = np.stack([o.trace_distances(stops, t_stop) for o in world.obstacles], axis=1)
+        return (d - frame.R[None, :]).min(axis=1)
 
     def _walls(self, plan: ManeuverPlan, idx: np.ndarray, world: WorldModel) -> np.ndarray:
         ws = world.workspace

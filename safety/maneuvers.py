@@ -165,24 +165,35 @@ def integrate(robot: PointMass, state: np.ndarray, u_first: np.ndarray, ks: np.n
               ids: np.ndarray | None = None) -> ManeuverPlan:
     """Integrate, for each row m, "apply ``u_first[m]`` for ``ks[m]`` periods, then brake to rest".
 
-    This is ``e(j, k)`` for ``u_first = u_j``; with ``ks = 1`` and arbitrary
-    controls it is TVDW's "reach the candidate velocity, then brake" (SPEC §7).
+    ``state`` is one state (4,) shared by all rows or one per row (M, 4). This is
+    ``e(j, k)`` for ``u_first = u_j``; with ``ks = 1`` and arbitrary controls it is
+    TVDW's "reach the candidate velocity, then brake" (SPEC §7).
     ``admitted[m]``: every period-end speed of the first phase is ``<= v_max``.
+    The periods are integrated one by one with :func:`zoh_step` (T5 needs the
+    same arithmetic as :meth:`PointMass.step`).
     """
     M = u_first.shape[0]
-    p = np.tile(state[:2], (M, 1))
-    v = np.tile(state[2:], (M, 1))
-    starts = [np.hstack([p, v])]
-    controls = []
+    st0 = np.broadcast_to(np.asarray(state, float), (M, 4))
+    p = st0[:, :2].copy()
+    v = st0[:, 2:].copy()
+    dt, a = robot.dt, robot.a_max
+    speed = np.hypot(v[:, 0], v[:, 1])
+    kmax = int(ks.max()) if M else 0
+    # at most kmax swerve periods, then ceil(speed / (a dt)) brake periods (+1 for rounding)
+    smax = float(speed.max()) + a * dt * kmax if M else 0.0
+    cap = kmax + int(np.ceil(smax / (a * dt))) + 2
+    starts = np.empty((cap + 1, M, 4))
+    controls = np.empty((cap, M, 2))
+    starts[0, :, :2], starts[0, :, 2:] = p, v
     n_periods = np.zeros(M, dtype=int)
     admitted = np.ones(M, dtype=bool)
-    dt, a = robot.dt, robot.a_max
+    vcap = None if robot.v_max is None else robot.v_max * (1.0 + 1e-9)
     period = 0
     while True:
-        speed = np.hypot(v[:, 0], v[:, 1])
         swerving = ks > period
         braking = ~swerving & (speed > 0.0)
-        if not (swerving.any() or braking.any()):
+        moving = swerving | braking
+        if not moving.any():
             break
         safe = np.where(speed > 0.0, speed, 1.0)
         c = np.minimum(a, speed / dt)
@@ -190,14 +201,13 @@ def integrate(robot: PointMass, state: np.ndarray, u_first: np.ndarray, ks: np.n
         last = braking & (speed <= a * dt)
         p, v = zoh_step(p, v, u, dt)
         v[last] = 0.0
-        n_periods += (swerving | braking)
-        if robot.v_max is not None:
-            sp = np.hypot(v[:, 0], v[:, 1])
-            admitted &= ~swerving | (sp <= robot.v_max * (1.0 + 1e-9))
-        controls.append(u)
-        starts.append(np.hstack([p, v]))
+        n_periods += moving
+        speed = np.hypot(v[:, 0], v[:, 1])
+        if vcap is not None:
+            admitted &= ~swerving | (speed <= vcap)
+        controls[period] = u
         period += 1
-    st = np.array(starts)
-    ctrl = np.array(controls) if controls else np.zeros((0, M, 2))
-    return ManeuverPlan(ids=np.zeros((M, 2), int) if ids is None else ids, starts=st, controls=ctrl,
+        starts[period, :, :2], starts[period, :, 2:] = p, v
+    st = starts[: period + 1]
+    return ManeuverPlan(ids=np.zeros((M, 2), int) if ids is None else ids, starts=st, controls=controls[:period],
                         n_periods=n_periods, admitted=admitted, stops=st[-1, :, :2].copy())

@@ -99,6 +99,13 @@ class Prediction(ABC):
     def trace_distances(self, points: np.ndarray, t_start: np.ndarray) -> np.ndarray:
         """Exact ``inf_{t >= t_start[k]} |points[k] - b(t)|`` for each k (shapes (n, 2), (n,))."""
 
+    def trace_pieces(self) -> tuple | None:
+        """The trace as data for the fast engine: ``(ta, tb, a, b, ray_t, ray_o, ray_v)`` meaning
+        segments ``a[k] -> b[k]`` travelled during ``[ta[k], tb[k]]`` (``ta = -inf, tb = inf``: always in
+        the future) and, for ``t >= ray_t``, the ray ``ray_o + ray_v (t - ray_t)``. ``None``: not
+        available (the engine then calls :meth:`trace_distances`)."""
+        return None
+
     @abstractmethod
     def shifted(self, dt: float) -> "Prediction":
         """The same motion with time origin moved to ``dt``: ``b'(t) = b(t + dt)``."""
@@ -109,6 +116,11 @@ class Prediction(ABC):
 
     def position(self, t: float) -> np.ndarray:
         return self.positions(np.array([float(t)]))[0]
+
+    def breakpoints(self, t_a: float, t_b: float) -> np.ndarray | None:
+        """Times in ``(t_a, t_b)`` where the (piecewise-linear) motion changes velocity, sorted;
+        ``None`` if the motion is not piecewise linear (then :mod:`safety.exact` cannot be used)."""
+        return None
 
 
 @dataclass(frozen=True, eq=False)
@@ -134,6 +146,13 @@ class LinearPrediction(Prediction):
 
     def trace_distances(self, points: np.ndarray, t_start: np.ndarray) -> np.ndarray:
         return _point_ray_distances(np.asarray(points, float), self.positions(t_start), self.velocity)
+
+    def breakpoints(self, t_a: float, t_b: float) -> np.ndarray:
+        return np.zeros(0)
+
+    def trace_pieces(self) -> tuple:
+        e = np.zeros(0)
+        return (e, e, np.zeros((0, 2)), np.zeros((0, 2)), 0.0, self.position0, self.velocity)
 
     def shifted(self, dt: float) -> "LinearPrediction":
         return LinearPrediction(self.position0 + dt * self.velocity, self.velocity, self.radius)
@@ -213,17 +232,31 @@ class SampledPrediction(Prediction):
         # the tail ray, from b(max(t_start, t_F))
         d = _point_ray_distances(pts, self.positions(np.maximum(ts, tf)), self.tail_velocity)
         if self.times.shape[0] > 1:
-            # known segments i: [times[i], times[i+1]], clipped to start at t_start
+            # known segments i: [times[i], times[i+1]], clipped to start at t_start (vectorised)
             t0 = self.times[:-1][None, :]
             t1 = self.times[1:][None, :]
-            starts_t = np.maximum(t0, ts[:, None])  # (n, m)
+            starts_t = np.maximum(t0, ts[:, None])                      # (n, m)
             live = t1 > ts[:, None]
-            for k in np.nonzero(live.any(axis=1))[0]:
-                cols = np.nonzero(live[k])[0]
-                a = self.positions(starts_t[k, cols])
-                b = self.samples[cols + 1]
-                d[k] = min(d[k], float(_point_segment_distances(pts[k:k + 1], a, b).min()))
+            if live.any():
+                a = self.positions(starts_t.ravel()).reshape(starts_t.shape + (2,))   # (n, m, 2)
+                b = self.samples[1:][None, :, :]
+                ab = b - a
+                ap = pts[:, None, :] - a
+                den = np.einsum("nmi,nmi->nm", ab, ab)
+                num = np.einsum("nmi,nmi->nm", ap, ab)
+                sc = np.clip(np.where(den > 0.0, num / np.where(den > 0.0, den, 1.0), 0.0), 0.0, 1.0)
+                q = ap - sc[..., None] * ab
+                dseg = np.where(live, np.sqrt(np.einsum("nmi,nmi->nm", q, q)), np.inf)
+                d = np.minimum(d, dseg.min(axis=1))
         return d
+
+    def breakpoints(self, t_a: float, t_b: float) -> np.ndarray:
+        t = self.times
+        return t[(t > t_a) & (t < t_b)].copy()
+
+    def trace_pieces(self) -> tuple:
+        t, p = self.times, self.samples
+        return (t[:-1], t[1:], p[:-1], p[1:], float(t[-1]), p[-1], self.tail_velocity)
 
     def shifted(self, dt: float) -> "SampledPrediction":
         dt = V.real("dt", dt, nonnegative=True)
@@ -296,6 +329,26 @@ class PeriodicPrediction(Prediction):
         c = self._closed  # type: ignore[attr-defined]
         return _point_segment_distances(pts, c[:-1], c[1:]).min(axis=1)
 
+    def breakpoints(self, t_a: float, t_b: float) -> np.ndarray:
+        if self.speed == 0.0 or not t_b > t_a:
+            return np.zeros(0)
+        cum = self._cum[:-1]  # type: ignore[attr-defined]
+        sa = self.phase + self.speed * t_a
+        sb = self.phase + self.speed * t_b
+        n0 = math.floor(sa / self.length)
+        n1 = math.floor(sb / self.length)
+        arcs = (np.arange(n0, n1 + 1)[:, None] * self.length + cum[None, :]).ravel()
+        arcs = arcs[(arcs > sa) & (arcs < sb)]
+        return np.sort((arcs - self.phase) / self.speed)
+
+    def trace_pieces(self) -> tuple:
+        c = self._closed  # type: ignore[attr-defined]
+        if self.speed == 0.0:
+            e = np.zeros(0)
+            return (e, e, np.zeros((0, 2)), np.zeros((0, 2)), 0.0, self.position(0.0), np.zeros(2))
+        n = c.shape[0] - 1
+        return (np.full(n, -np.inf), np.full(n, np.inf), c[:-1], c[1:], 0.0, c[0], np.zeros(2))
+
     def shifted(self, dt: float) -> "PeriodicPrediction":
         return PeriodicPrediction(self.vertices, self.speed, self.radius, self.phase + self.speed * dt)
 
@@ -323,6 +376,7 @@ class WorldModel:
     obstacles: tuple[Prediction, ...]
     workspace: Workspace | None = None
     _digest: list = field(default_factory=list, repr=False, compare=False)
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __init__(self, obstacles: object = (), workspace: Workspace | None = None):
         try:
@@ -337,6 +391,7 @@ class WorldModel:
         object.__setattr__(self, "obstacles", obs)
         object.__setattr__(self, "workspace", workspace)
         object.__setattr__(self, "_digest", [])
+        object.__setattr__(self, "_cache", {})  # the fast engine's per-model data (never semantic)
 
     def shifted(self, dt: float) -> "WorldModel":
         """The same predicted motion seen from ``t0 + dt`` (a time-consistent next model)."""

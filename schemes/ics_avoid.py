@@ -50,23 +50,38 @@ class ICSAvoid(Scheme):
         order = np.argsort(objective(robot, s, cands, preferred_velocity(robot, s, g, self.speed)), kind="stable")
         tc = checker.transitions_clearance(s, cands, world)
         v1 = s[2:][None, :] + cands * robot.dt
-        speed_ok = np.array([robot.speed_ok(float(x)) for x in np.hypot(*v1.T)])
+        speed_ok = np.hypot(*v1.T) <= (np.inf if robot.v_max is None else robot.v_max * (1 + 1e-9))
+        valid = (tc > checker.margin) & speed_ok
         w1 = world.shifted(robot.dt)
+        nxt = {int(i): robot.step(s, cands[i]) for i in np.nonzero(valid)[0]}
+        # warm start (a pre-pass, same meaning): the last witness's tail and the brake, for all candidates at once
+        quick = [m for m in dict.fromkeys([self._hint or (0, 0), (0, 0)])]
+        vi = np.array(sorted(nxt), dtype=int)
+        pre = checker.screen(np.array([nxt[i] for i in vi]).reshape(-1, 4), w1, quick) if len(vi) else np.zeros((0, 1))
+        pre_best = {int(i): (int(np.argmax(row)), float(np.max(row))) for i, row in zip(vi, pre)}
         evaluated = 0
         for i in order:
-            if not (tc[i] > checker.margin and speed_ok[i]):
+            i = int(i)
+            if not valid[i]:
                 continue
             evaluated += 1
-            verdict = checker.check(robot.step(s, cands[i]), w1, hint=self._hint)
-            if not verdict.is_ics:
-                self._hint = checker.maneuvers.tail(verdict.witness)  # type: ignore[arg-type]
-                return Decision(cands[i].copy(), True, len(cands), evaluated, min(float(tc[i]), verdict.clearance),
-                                verdict.witness)
-        # best effort
-        pool = np.nonzero(is_kernel & (tc > checker.margin) & speed_ok)[0]
+            j, c = pre_best[i]
+            if c > checker.margin:
+                witness, clearance = quick[j], c
+            else:
+                verdict = checker.check(nxt[i], w1, hint=self._hint)
+                if verdict.is_ics:
+                    continue
+                witness, clearance = verdict.witness, verdict.clearance
+            self._hint = checker.maneuvers.tail(witness)  # type: ignore[arg-type]
+            return Decision(cands[i].copy(), True, len(cands), evaluated, min(float(tc[i]), clearance), witness)
+        # best effort: the kernel control whose next state is closest to leaving ICS_E
+        pool = np.nonzero(is_kernel & valid)[0]
         if not len(pool):
             pool = np.nonzero(is_kernel)[0]
-        scores = [min(float(tc[i]), checker.best_clearance(robot.step(s, cands[i]), w1)) for i in pool]
-        i = int(pool[int(np.argmax(scores))])
+        states1 = np.array([robot.step(s, cands[i]) for i in pool])
+        best = checker.screen(states1, w1, list(checker.maneuvers.maneuvers)).max(axis=1)
+        scores = np.minimum(tc[pool], best)
+        k = int(np.argmax(scores))
         self._hint = None
-        return Decision(cands[i].copy(), False, len(cands), evaluated + len(pool), float(max(scores)))
+        return Decision(cands[pool[k]].copy(), False, len(cands), evaluated + len(pool), float(scores[k]))

@@ -80,7 +80,10 @@ def test_trace_distance_is_exact(pred, point, t0):
         truth = float(np.hypot(*(pred.positions(ts) - p).T).min())
         gap = 6.0 * 2.5e-4
         f = lambda t: float(np.hypot(*(pred.position(t) - p)))
-        res = minimize_scalar(f, bounds=(t_lin, t_lin + 1e7), method="bounded", options={"xatol": 1e-9})
+        vel = pred.velocity if isinstance(pred, S.LinearPrediction) else pred.tail_velocity
+        span = 10.0 * (f(t_lin) + 1.0) / max(float(np.hypot(*vel)), 1e-300)  # past the closest approach
+        res = minimize_scalar(f, bounds=(t_lin, t_lin + span), method="bounded",
+                              options={"xatol": 1e-12 * span, "maxiter": 2000})
         truth = min(truth, res.fun, f(t_lin))
         gap = max(gap, 1e-6)
     assert d <= truth + 1e-9

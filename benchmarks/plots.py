@@ -1,0 +1,144 @@
+"""Plots of a sweep (matplotlib is imported here only; the core never imports it)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from safety import ICSChecker
+
+from .report import PAPER, _group, _tf, _tf_text
+from .scenario import Scenario, world_model
+
+__all__ = ["plot_all"]
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _paths(ax, scenario: Scenario, t: float = 0.0, alpha: float = 0.5):
+    for i, o in enumerate(scenario.obstacles):
+        v = np.vstack([o.vertices, o.vertices[:1]])
+        ax.plot(v[:, 0], v[:, 1], lw=0.8, alpha=alpha, color=f"C{i % 10}")
+        c = o.position(t)
+        ax.add_patch(__import__("matplotlib.patches", fromlist=["Circle"]).Circle(c, o.radius, color=f"C{i % 10}"))
+    s = scenario.config.size
+    ax.set_xlim(0, s)
+    ax.set_ylim(0, s)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def workspace(scenario: Scenario, path: Path) -> None:
+    """Paper Fig. 4: the obstacles' closed B-spline paths and their disks at t = 0."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 7))
+    _paths(ax, scenario)
+    ax.plot(*scenario.start[:2], "k*", ms=14, label="robot start")
+    ax.plot(scenario.goals[:5, 0], scenario.goals[:5, 1], "kx", ms=9, label="first goals")
+    ax.set_title(f"Workspace, {len(scenario.obstacles)} obstacles on closed B-splines (seed {scenario.seed})")
+    ax.legend(loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def ics_slice(scenario: Scenario, path: Path, t: float, velocity: tuple[float, float], t_f: float,
+              resolution: int = 70, window: float = 40.0) -> None:
+    """Paper Fig. 8: positions (x, y) with the given velocity that are in ICS_E (black) at time t."""
+    plt = _plt()
+    c = scenario.config
+    checker = ICSChecker(c.robot())
+    model = world_model(scenario.truth(t), t_f)
+    cx, cy = scenario.start[:2]
+    x0 = float(np.clip(cx - window / 2, 0, c.size - window))
+    y0 = float(np.clip(cy - window / 2, 0, c.size - window))
+    xs = x0 + (np.arange(resolution) + 0.5) * window / resolution
+    ys = y0 + (np.arange(resolution) + 0.5) * window / resolution
+    img = np.zeros((resolution, resolution))
+    for i, y in enumerate(ys):
+        for j, x in enumerate(xs):
+            img[i, j] = checker.check([x, y, velocity[0], velocity[1]], model).is_ics
+    fig, ax = plt.subplots(figsize=(7, 7))
+    ax.imshow(img, origin="lower", extent=(x0, x0 + window, y0, y0 + window), cmap="Greys", vmin=0, vmax=1)
+    for i, o in enumerate(scenario.obstacles):
+        v = np.vstack([o.vertices, o.vertices[:1]])
+        ax.plot(v[:, 0], v[:, 1], lw=0.6, alpha=0.6, color=f"C{i % 10}")
+        p = o.position(t)
+        ax.add_patch(__import__("matplotlib.patches", fromlist=["Circle"]).Circle(p, o.radius, fill=False, color="red"))
+    ax.set_xlim(x0, x0 + window)
+    ax.set_ylim(y0, y0 + window)
+    ax.set_aspect("equal")
+    ax.set_title(f"ICS_E slice (black) at t = {t:g} s, v = ({velocity[0]:g}, {velocity[1]:g}) m/s, t_F = {_tf_text(t_f)} s")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def trajectory(scenario: Scenario, record: dict, path: Path) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 7))
+    _paths(ax, scenario, alpha=0.25)
+    tr = np.array(record["trajectory"])
+    ax.plot(tr[:, 1], tr[:, 2], "k-", lw=1.2, label=f"{record['scheme']} (t_F = {record['t_f']} s)")
+    ct = set(record.get("collision_times") or [])
+    hits = [row for row in tr if round(row[0], 6) in ct]
+    if hits:
+        h = np.array(hits)
+        ax.plot(h[:, 1], h[:, 2], "rx", ms=10, mew=2, label="collision")
+    ax.plot(tr[0, 1], tr[0, 2], "k*", ms=14)
+    n = record["goals_reached"]
+    ax.plot(scenario.goals[: n + 1, 0], scenario.goals[: n + 1, 1], "g^", ms=8, label="goals")
+    ax.set_title(f"Run trajectory, seed {record['seed']}: {record['collisions']} collisions, {n} goals")
+    ax.legend(loc="upper right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def collisions_vs_tf(records: list[dict], path: Path) -> None:
+    plt = _plt()
+    g = _group(records)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    schemes = list(dict.fromkeys(r["scheme"] for r in records))
+    tfs = sorted({_tf(r["t_f"]) for r in records})
+    finite = [t for t in tfs if not math.isinf(t)]
+    for i, sc in enumerate(schemes):
+        m = [np.mean([r["collisions"] for r in g[(sc, t)]]) for t in finite]
+        ax.plot(finite, m, "o-", color=f"C{i}", label=f"{sc} (ours)")
+        if sc in PAPER:
+            pt = [t for t in finite if t in PAPER[sc]]
+            ax.plot(pt, [np.mean(PAPER[sc][t]) for t in pt], "s--", color=f"C{i}", alpha=0.6, label=f"{sc} (paper)")
+    ax.set_xlabel("t_F: knowledge horizon (s)")
+    ax.set_ylabel("collisions per run (mean)")
+    ax.set_title("Collisions vs t_F")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_all(records: list[dict], scenario: Scenario, traj_record: dict | None, out: Path,
+             slice_tf: float) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    made = []
+    workspace(scenario, out / "workspace.png")
+    made.append(out / "workspace.png")
+    ics_slice(scenario, out / "ics_slice.png", 0.0, (3.0, 0.0), slice_tf)
+    made.append(out / "ics_slice.png")
+    if traj_record is not None and traj_record.get("trajectory"):
+        trajectory(scenario, traj_record, out / "trajectory.png")
+        made.append(out / "trajectory.png")
+    collisions_vs_tf(records, out / "collisions_vs_tf.png")
+    made.append(out / "collisions_vs_tf.png")
+    return made

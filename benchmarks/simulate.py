@@ -1,0 +1,145 @@
+"""Closed-loop simulator of the benchmark (SPEC §9).
+
+Each control period ``[t, t + dt]``: build the scheme's world model from the
+truth (:func:`benchmarks.scenario.world_model`), time ``decide``, apply the
+control with the exact zero-order-hold step, and count collisions against the
+**true** motion in continuous time: the exact minimum distance between the
+robot's quadratic piece and each obstacle's piecewise-linear motion
+(:func:`safety.exact.min_distance`) and the exact extremes of the piece against
+the walls. A contact *episode* is counted once, when it begins: contact during
+a period that did not already hold at the period's start. The robot passes
+through (no physics). Two episodes with the same obstacle that both begin and
+end inside one 0.1 s period count as one (documented in docs/choices.md).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from safety.exact import min_distance
+from schemes import Scheme
+
+from .scenario import Scenario, world_model
+
+__all__ = ["RunResult", "simulate", "period_contacts"]
+
+
+@dataclass
+class RunResult:
+    scheme: str
+    t_f: float
+    seed: int
+    duration: float
+    collisions: int
+    obstacle_collisions: int
+    wall_collisions: int
+    goals_reached: int
+    distance: float
+    steps: int
+    no_admissible_steps: int
+    decision_ms_median: float
+    decision_ms_p99: float
+    trajectory: list | None = None     # [(t, x, y)] when recorded
+    collision_times: list | None = None
+
+    def record(self) -> dict:
+        d = dict(self.__dict__)
+        d.pop("trajectory")
+        d["t_f"] = "inf" if math.isinf(self.t_f) else self.t_f
+        return d
+
+
+def _wall_clearance(p0, v0, u, dt, r, ws) -> float:
+    xs = [p0, p0 + v0 * dt + 0.5 * u * dt * dt]
+    for ax in range(2):
+        if u[ax] != 0.0:
+            tv = -v0[ax] / u[ax]
+            if 0.0 < tv < dt:
+                q = p0.copy()
+                q[ax] = p0[ax] + v0[ax] * tv + 0.5 * u[ax] * tv * tv
+                xs.append(q)
+    X = np.array(xs)
+    return float(min(X[:, 0].min() - r - ws.xmin, X[:, 1].min() - r - ws.ymin,
+                     ws.xmax - X[:, 0].max() - r, ws.ymax - X[:, 1].max() - r))
+
+
+def period_contacts(state: np.ndarray, u: np.ndarray, dt: float, radius: float, truth) -> tuple[np.ndarray, bool]:
+    """Which obstacles (bool array) and whether the walls are touched during ``[0, dt]`` (exact)."""
+    p0, v0 = state[:2], state[2:]
+    hits = np.zeros(len(truth.obstacles), dtype=bool)
+    reach = float(np.hypot(*v0)) * dt + 0.5 * float(np.hypot(*u)) * dt * dt
+    for i, o in enumerate(truth.obstacles):
+        R = radius + o.radius
+        gap = float(np.hypot(*(o.position(0.0) - p0)))
+        if gap - reach - o.speed_bound * dt >= R:
+            continue   # cannot meet within the period
+        d, _ = min_distance(p0, v0, u, o, 0.0, dt)
+        hits[i] = d < R
+    wall = truth.workspace is not None and _wall_clearance(p0, v0, u, dt, radius, truth.workspace) < 0.0
+    return hits, wall
+
+
+def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | None = None,
+             record: bool = False) -> RunResult:
+    """Run ``scheme`` on ``scenario`` with knowledge horizon ``t_f`` for ``duration`` seconds."""
+    c = scenario.config
+    robot = c.robot()
+    dt = robot.dt
+    T = c.duration if duration is None else duration
+    steps = int(round(T / dt))
+    scheme.reset()
+    s = scenario.start.copy()
+    goal_i = 0
+    goals = scenario.goals
+    in_contact = np.zeros(len(scenario.obstacles), dtype=bool)
+    wall_contact = False
+    n_obs = n_wall = 0
+    no_adm = 0
+    dist = 0.0
+    times = []
+    traj = [(0.0, float(s[0]), float(s[1]))] if record else None
+    ctimes = []
+    for k in range(steps):
+        t = k * dt
+        truth = scenario.truth(t)
+        model = world_model(truth, t_f)
+        goal = goals[goal_i % len(goals)]
+        t0 = time.perf_counter()
+        dec = scheme.decide(s, goal, model)
+        times.append(time.perf_counter() - t0)
+        u = np.asarray(dec.control, float)
+        nu = float(np.hypot(*u))
+        if nu > robot.a_max:
+            u = u * (robot.a_max / nu)
+        no_adm += not dec.admissible
+        hits, wall = period_contacts(s, u, dt, robot.radius, truth)
+        new = hits & ~in_contact
+        n_obs += int(new.sum())
+        if wall and not wall_contact:
+            n_wall += 1
+        if new.any() or (wall and not wall_contact):
+            ctimes.append(round(t, 6))
+        s1 = robot.step(s, u)
+        # contact status at the period's end, for the next period's "already in contact"
+        truth1 = scenario.truth(t + dt)
+        in_contact = np.array([float(np.hypot(*(o.position(0.0) - s1[:2]))) < robot.radius + o.radius
+                               for o in truth1.obstacles])
+        ws = truth1.workspace
+        r = robot.radius
+        wall_contact = bool(min(s1[0] - r - ws.xmin, s1[1] - r - ws.ymin, ws.xmax - s1[0] - r, ws.ymax - s1[1] - r) < 0)
+        # path length: |v0 + u tau| integrated (Simpson, 8 panels: exact enough for a report)
+        tau = np.linspace(0.0, dt, 9)
+        sp = np.hypot(*(s[2:][None] + u[None] * tau[:, None]).T)
+        dist += float(dt / 24 * (sp[0] + 4 * sp[1:-1:2].sum() + 2 * sp[2:-1:2].sum() + sp[-1]))
+        s = s1
+        if record:
+            traj.append((round(t + dt, 6), float(s[0]), float(s[1])))
+        if float(np.hypot(*(s[:2] - goal))) <= c.goal_tolerance:
+            goal_i += 1
+    ms = np.array(times) * 1e3
+    return RunResult(scheme.name, t_f, scenario.seed, T, n_obs + n_wall, n_obs, n_wall, goal_i, round(dist, 6), steps,
+                     no_adm, float(np.median(ms)), float(np.percentile(ms, 99)), traj, ctimes)
