@@ -202,6 +202,39 @@ class ICSChecker:
                 return Verdict(False, tuple(int(x) for x in plan.ids[idx[best]]), float(clr[best]), done)
         return Verdict(True, None, float("-inf"), len(order))
 
+    def check_many(self, states: np.ndarray, world: WorldModel, batch: int = 1024) -> list[Verdict]:
+        """:meth:`check` for many states (C, 4) at once, vectorised across states and maneuvers
+        (no early exit inside the batch; the witness is the best certified maneuver). No validation."""
+        from .maneuvers import integrate
+        fam = self.maneuvers
+        ids = np.array(fam.maneuvers, dtype=int)
+        K = ids.shape[0]
+        C = states.shape[0]
+        if C == 0:
+            return []
+        u_sw = self.robot.a_max * fam._units[ids[:, 0]]  # type: ignore[attr-defined]
+        plan = integrate(self.robot, np.repeat(states, K, axis=0), np.tile(u_sw, (C, 1)), np.tile(ids[:, 1], C),
+                         np.tile(ids, (C, 1)))
+        plan.admitted[np.tile(ids[:, 1] == 0, C)] = True
+        frame = self._frame(world, int(plan.n_periods.max()))
+        idx = np.nonzero(plan.admitted)[0]
+        rest = self._rest(plan, idx, world, frame)
+        keep = rest > self.margin
+        surv, clr = idx[keep], rest[keep]
+        for b0 in range(0, len(surv), batch):
+            sl = slice(b0, b0 + batch)
+            clr[sl] = np.minimum(clr[sl], self._clearances(plan, surv[sl], world, frame, rest=False))
+        out = []
+        owner = surv // K
+        for c in range(C):
+            mine = np.nonzero((owner == c) & (clr > self.margin))[0]
+            if len(mine):
+                j = mine[int(np.argmax(clr[mine]))]
+                out.append(Verdict(False, tuple(int(x) for x in ids[surv[j] % K]), float(clr[j]), K))
+            else:
+                out.append(Verdict(True, None, float("-inf"), K))
+        return out
+
     def maneuver_clearance(self, state: object, maneuver: tuple[int, int], world: WorldModel) -> float:
         """The clearance lower bound ``c(e)`` of one maneuver (``-inf`` if not in E(s))."""
         s = self.robot.state(state)
@@ -255,6 +288,59 @@ class ICSChecker:
         plan.admitted[np.tile(ids[:, 1] == 0, C)] = True
         clr = self.plan_clearances(plan, world)
         return np.where(plan.admitted, clr, -np.inf).reshape(C, K)
+
+    def failure_times(self, plan: ManeuverPlan, world: WorldModel, rest: bool = True, chunk: int = 256) -> np.ndarray:
+        """For each row of ``plan``, the earliest model time at which its certified bound fails
+        (``<= margin``): the start of the first failing sample interval or wall period, or the stop
+        time if only the rest phase fails; ``inf`` if the row is certified. Used by the schemes'
+        best-effort fallbacks ("the candidate whose first collision comes latest"); not a hot path."""
+        _check_world(world)
+        M = plan.n_periods.shape[0]
+        out = np.full(M, np.inf)
+        m, dt = self.substeps, self.robot.dt
+        h = dt / m
+        frame = self._frame(world, int(plan.n_periods.max()) if M else 0)
+        for c0 in range(0, M, chunk):
+            idx = np.arange(c0, min(M, c0 + chunk))
+            n = plan.n_periods[idx]
+            P = int(n.max())
+            t_fail = np.full(len(idx), np.inf)
+            if P > 0:
+                G = P * m + 1
+                st, u = plan.starts[:P, idx], plan.controls[:P, idx]
+                tau = np.arange(m) * h
+                pos = (st[:, :, None, :2] + st[:, :, None, 2:] * tau[None, None, :, None]
+                       + 0.5 * u[:, :, None, :] * (tau * tau)[None, None, :, None])
+                vel = st[:, :, None, 2:] + u[:, :, None, :] * tau[None, None, :, None]
+                C = len(idx)
+                pos = np.concatenate([pos.transpose(1, 0, 2, 3).reshape(C, P * m, 2), plan.starts[P, idx][:, None, :2]], 1)
+                vel = np.concatenate([vel.transpose(1, 0, 2, 3).reshape(C, P * m, 2), plan.starts[P, idx][:, None, 2:]], 1)
+                speed = np.hypot(vel[..., 0], vel[..., 1])
+                live = np.arange(G - 1)[None, :] < (n * m)[:, None]
+                lspeed = np.maximum(speed[:, :-1], speed[:, 1:])
+                times = frame.times[:G]
+                for i in range(frame.obs_pos.shape[0]):
+                    B = frame.obs_pos[i, :G]
+                    d = np.hypot(pos[..., 0] - B[None, :, 0], pos[..., 1] - B[None, :, 1])
+                    bound = 0.5 * (d[:, :-1] + d[:, 1:] - (lspeed + frame.w[i]) * h) - frame.R[i]
+                    bad = live & (bound <= self.margin)
+                    first = np.where(bad.any(axis=1), times[np.argmax(bad, axis=1)], np.inf)
+                    t_fail = np.minimum(t_fail, first)
+                # walls, period by period
+                if world.workspace is not None:
+                    for p in range(P):
+                        sub = ManeuverPlan(plan.ids[idx], plan.starts[p: p + 2, idx], plan.controls[p: p + 1, idx],
+                                           np.ones(len(idx), int), plan.admitted[idx], plan.starts[p + 1, idx, :2])
+                        bad = (self._walls(sub, np.arange(len(idx)), world) <= self.margin) & (n > p)
+                        t_fail = np.where(bad & np.isinf(t_fail), p * dt, t_fail)
+            elif world.workspace is not None:
+                bad = self._walls(plan, idx, world) <= self.margin
+                t_fail = np.where(bad, 0.0, t_fail)
+            if rest:
+                r = self._rest(plan, idx, world, frame)
+                t_fail = np.where(np.isinf(t_fail) & (r <= self.margin), n * dt, t_fail)
+            out[idx] = t_fail
+        return out
 
     def best_clearance(self, state: object, world: WorldModel) -> float:
         """``max`` over E(s) of ``c(e)`` (all maneuvers, no early exit): how close ``s`` is to leaving ICS_E."""

@@ -11,9 +11,10 @@ outside ``ICS_E`` and the model is time-consistent.
 Speed-ups that keep the meaning: all transitions are checked at once; the tail
 of the last witness is tried first in each ICS check (warm start).
 
-Fallback (nothing admissible): among the kernel controls with a certified
-transition (or all kernel controls if none), the one whose next state has the
-largest best-maneuver clearance ``max_e c(e)`` (closest to leaving ICS_E).
+Fallback (nothing admissible): the kernel control whose first predicted
+collision comes latest: the first failing time of its transition if that
+fails, else ``dt`` plus the latest first-failure time over the maneuvers of
+E(s') (ties: the larger transition clearance).
 """
 
 from __future__ import annotations
@@ -60,28 +61,52 @@ class ICSAvoid(Scheme):
         pre = checker.screen(np.array([nxt[i] for i in vi]).reshape(-1, 4), w1, quick) if len(vi) else np.zeros((0, 1))
         pre_best = {int(i): (int(np.argmax(row)), float(np.max(row))) for i, row in zip(vi, pre)}
         evaluated = 0
-        for i in order:
-            i = int(i)
-            if not valid[i]:
-                continue
-            evaluated += 1
-            j, c = pre_best[i]
-            if c > checker.margin:
-                witness, clearance = quick[j], c
-            else:
-                verdict = checker.check(nxt[i], w1, hint=self._hint)
-                if verdict.is_ics:
-                    continue
-                witness, clearance = verdict.witness, verdict.clearance
-            self._hint = checker.maneuvers.tail(witness)  # type: ignore[arg-type]
-            return Decision(cands[i].copy(), True, len(cands), evaluated, min(float(tc[i]), clearance), witness)
-        # best effort: the kernel control whose next state is closest to leaving ICS_E
-        pool = np.nonzero(is_kernel & valid)[0]
-        if not len(pool):
-            pool = np.nonzero(is_kernel)[0]
+        ordered = [int(i) for i in order if valid[i]]
+        pos = 0
+        sizes = [1, 4, 16]
+        while pos < len(ordered):
+            size = sizes.pop(0) if sizes else len(ordered)
+            group = ordered[pos: pos + size]
+            pos += len(group)
+            # candidates the pre-pass already certified need no full check
+            first_pre = next((g for g in group if pre_best[g][1] > checker.margin), None)
+            upto = group if first_pre is None else group[: group.index(first_pre)]
+            verdicts = dict(zip(upto, checker.check_many(np.array([nxt[g] for g in upto]).reshape(-1, 4), w1)))
+            for g in group:
+                evaluated += 1
+                if g in verdicts:
+                    v = verdicts[g]
+                    if v.is_ics:
+                        continue
+                    witness, clearance = v.witness, v.clearance
+                else:
+                    j, c = pre_best[g]
+                    witness, clearance = quick[j], c
+                self._hint = checker.maneuvers.tail(witness)  # type: ignore[arg-type]
+                return Decision(cands[g].copy(), True, len(cands), evaluated, min(float(tc[g]), clearance), witness)
+        # best effort: the kernel control whose first collision comes latest, over the transition
+        # and then the best maneuver from the next state (ties: the larger clearance bound)
+        from safety.maneuvers import integrate
+        pool = np.nonzero(is_kernel)[0]
+        fam = checker.maneuvers
+        ids = np.array(fam.maneuvers, dtype=int)
+        u_sw = robot.a_max * fam._units[ids[:, 0]]  # type: ignore[attr-defined]
+        one = integrate(robot, s, cands[pool], np.ones(len(pool), dtype=int))   # transition, then brake
+        t_tr = checker.failure_times(_first_period(one), world, rest=False)
         states1 = np.array([robot.step(s, cands[i]) for i in pool])
-        best = checker.screen(states1, w1, list(checker.maneuvers.maneuvers)).max(axis=1)
-        scores = np.minimum(tc[pool], best)
-        k = int(np.argmax(scores))
+        rows = integrate(robot, np.repeat(states1, len(ids), axis=0), np.tile(u_sw, (len(pool), 1)),
+                         np.tile(ids[:, 1], len(pool)))
+        late = np.where(rows.admitted | np.tile(ids[:, 1] == 0, len(pool)),
+                        checker.failure_times(rows, w1), -np.inf).reshape(len(pool), -1).max(axis=1)
+        score = np.where(np.isinf(t_tr), robot.dt + late, t_tr)
+        clr = tc[pool]
+        k = int(np.lexsort((-clr, -score))[0])
         self._hint = None
-        return Decision(cands[pool[k]].copy(), False, len(cands), evaluated + len(pool), float(scores[k]))
+        return Decision(cands[pool[k]].copy(), False, len(cands), evaluated + len(pool), float(clr[k]))
+
+
+def _first_period(plan):
+    """The first period of every row of ``plan`` (a one-period plan)."""
+    from safety import ManeuverPlan
+    return ManeuverPlan(plan.ids, plan.starts[:2], plan.controls[:1], np.minimum(plan.n_periods, 1),
+                        plan.admitted, plan.starts[1, :, :2].copy())

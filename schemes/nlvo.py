@@ -13,7 +13,8 @@ closed workspace, paper §II.B), and the caller chooses it.
 ``[0, t_H]`` with the Lipschitz bound of SPEC §5 (``L = |v| + w_i``); walls by
 the exact end point of the straight segment.
 
-Fallback (nothing admissible): the velocity with the largest clearance bound.
+Fallback (nothing admissible): the velocity whose first collision within ``t_H``
+comes latest (ties: the larger clearance bound).
 """
 
 from __future__ import annotations
@@ -43,6 +44,10 @@ class NLVO(Scheme):
 
     def velocity_clearances(self, state: np.ndarray, velocities: np.ndarray, world: WorldModel) -> np.ndarray:
         """Clearance lower bound of ``p + v t``, ``t in [0, t_H]``, for each row of ``velocities``."""
+        return self._check(state, velocities, world)[0]
+
+    def _check(self, state: np.ndarray, velocities: np.ndarray, world: WorldModel) -> tuple[np.ndarray, np.ndarray]:
+        """(clearance bounds, earliest time each bound fails or inf)."""
         n = max(1, math.ceil(self.t_horizon / self.h - 1e-9))
         t = np.minimum(np.arange(n + 1) * self.h, self.t_horizon)
         hs = np.diff(t)
@@ -50,20 +55,33 @@ class NLVO(Scheme):
         pos = p[None, None, :] + velocities[:, None, :] * t[None, :, None]          # (C, G, 2)
         speed = np.hypot(*velocities.T)                                               # (C,)
         clr = np.full(len(velocities), np.inf)
+        fail = np.full(len(velocities), np.inf)
         for o in world.obstacles:
             b = o.positions(t)
             d = np.hypot(pos[..., 0] - b[None, :, 0], pos[..., 1] - b[None, :, 1])
             L = speed[:, None] + o.speed_bound
             bound = 0.5 * (d[:, :-1] + d[:, 1:] - L * hs[None, :]) - (self.robot.radius + o.radius)
             clr = np.minimum(clr, bound.min(axis=1))
+            bad = bound <= self.margin
+            fail = np.minimum(fail, np.where(bad.any(axis=1), t[np.argmax(bad, axis=1)], np.inf))
         ws = world.workspace
         if ws is not None:
             r = self.robot.radius
+            # straight line: the time each wall is reached, exactly
+            walls = np.full(len(velocities), np.inf)
+            for ax, lo_w, hi_w in ((0, ws.xmin, ws.xmax), (1, ws.ymin, ws.ymax)):
+                vv = velocities[:, ax]
+                gap_lo, gap_hi = p[ax] - r - lo_w, hi_w - p[ax] - r
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    t_lo = np.where(vv < 0, (gap_lo - self.margin) / -vv, np.inf)
+                    t_hi = np.where(vv > 0, (gap_hi - self.margin) / vv, np.inf)
+                walls = np.minimum(walls, np.minimum(t_lo, t_hi))
             end = pos[:, -1]
             lo, hi = np.minimum(p[None], end), np.maximum(p[None], end)
             clr = np.minimum.reduce([clr, lo[:, 0] - r - ws.xmin, lo[:, 1] - r - ws.ymin,
                                      ws.xmax - hi[:, 0] - r, ws.ymax - hi[:, 1] - r])
-        return clr
+            fail = np.minimum(fail, np.where(walls <= self.t_horizon, np.maximum(walls, 0.0), np.inf))
+        return clr, fail
 
     def decide(self, state: object, goal: object, world: WorldModel) -> Decision:
         s, g = self._inputs(state, goal, world)
@@ -71,10 +89,10 @@ class NLVO(Scheme):
         order = np.argsort(objective(self.robot, s, cands, preferred_velocity(self.robot, s, g, self.speed)),
                            kind="stable")
         cands = cands[order]
-        clr = self.velocity_clearances(s, s[2:][None, :] + cands * self.robot.dt, world)
+        clr, late = self._check(s, s[2:][None, :] + cands * self.robot.dt, world)
         ok = np.nonzero(clr > self.margin)[0]
         if len(ok):
             i = int(ok[0])
             return Decision(cands[i].copy(), True, len(cands), len(cands), float(clr[i]))
-        i = int(np.argmax(clr))
+        i = int(np.lexsort((-clr, -late))[0])
         return Decision(cands[i].copy(), False, len(cands), len(cands), float(clr[i]))

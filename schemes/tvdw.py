@@ -9,7 +9,8 @@ collides with no predicted obstacle (or wall) **within the braking time**
 whatever happens after is ignored. Collision checking is the library's sound
 continuous-time bound (SPEC §5) truncated at the stop.
 
-Fallback (nothing admissible): the candidate with the largest truncated clearance.
+Fallback (nothing admissible): the candidate whose first collision within the
+look-ahead comes latest (ties: the larger clearance bound).
 """
 
 from __future__ import annotations
@@ -43,5 +44,7 @@ class TVDW(Scheme):
         if len(ok):
             i = int(ok[0])
             return Decision(cands[i].copy(), True, len(cands), len(cands), float(clr[i]))
-        i = int(np.argmax(clr))
+        # best effort: the candidate whose first (truncated) collision comes latest
+        late = self.checker.failure_times(plan, world, rest=False)
+        i = int(np.lexsort((-clr, -late))[0])
         return Decision(cands[i].copy(), False, len(cands), len(cands), float(clr[i]))

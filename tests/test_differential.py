@@ -60,3 +60,17 @@ def test_fast_equals_reference_on_many_benchmark_like_states():
             s = np.array([*c, *(rng.uniform(0, 5) * np.array([np.cos(ang), np.sin(ang)]))])
             ics += _agree(robot, fam, world, s).is_ics
     assert 0 < ics < 2000  # both kinds of verdict were exercised
+
+
+@settings(max_examples=150)
+@given(sst.robots(), sst.worlds(max_obstacles=5, max_speed=8.0), st.data())
+def test_batched_checks_equal_the_reference(robot, world, data):
+    """check_many (vectorised across states, used by ICS-AVOID) gives the reference's verdicts."""
+    fam = S.BrakingManeuvers(data.draw(st.integers(1, 12)), data.draw(st.integers(0, 5)))
+    states = np.array([data.draw(sst.states(robot, world)) for _ in range(data.draw(st.integers(1, 5)))])
+    fast = S.ICSChecker(robot, fam)
+    ref = ReferenceChecker(robot, fam)
+    for s, v in zip(states, fast.check_many(states, world, batch=data.draw(st.sampled_from([7, 1024])))):
+        assert v.is_ics == ref.check(s, world).is_ics
+        if not v.is_ics:
+            assert ref.maneuver_clearance(s, v.witness, world) > ref.margin
