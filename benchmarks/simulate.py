@@ -127,7 +127,7 @@ def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | N
         # contact status at the period's end, for the next period's "already in contact"
         truth1 = scenario.truth(t + dt)
         in_contact = np.array([float(np.hypot(*(o.position(0.0) - s1[:2]))) < robot.radius + o.radius
-                               for o in truth1.obstacles])
+                               for o in truth1.obstacles], dtype=bool)
         ws = truth1.workspace
         r = robot.radius
         wall_contact = bool(min(s1[0] - r - ws.xmin, s1[1] - r - ws.ymin, ws.xmax - s1[0] - r, ws.ymax - s1[1] - r) < 0)

@@ -1,0 +1,192 @@
+"""SPEC §9: scenario generator, continuous-time collision counter, runner, report."""
+
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+import safety as S
+from benchmarks.__main__ import main, parse_args
+from benchmarks.report import PAPER, findings, mean_ci, table_i
+from benchmarks.runner import RunSpec, run_grid
+from benchmarks.scenario import PATH_TOLERANCE, BenchmarkConfig, Scenario, bspline_points, make_scenario, world_model
+from benchmarks.simulate import period_contacts, simulate
+from schemes import Decision, Scheme
+
+CFG = BenchmarkConfig()
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return make_scenario(CFG, 3)
+
+
+def test_obstacle_paths_follow_their_b_splines_and_stay_inside(scenario):
+    assert len(scenario.obstacles) == 23
+    for o, ctrl in zip(scenario.obstacles, scenario.splines):
+        assert ctrl.shape == (10, 2)
+        dense = bspline_points(ctrl, 450)
+        # every point of the true spline is within the tolerance (+ the sampling's own chord error) of the path
+        d = o.trace_distances(dense, np.zeros(len(dense)))
+        assert d.max() <= PATH_TOLERANCE + 2e-3
+        r = o.radius
+        assert np.all(o.vertices >= r) and np.all(o.vertices <= CFG.size - r)   # the disk stays in the workspace
+        assert 1.0 <= o.speed <= 10.0
+
+
+def test_obstacle_speed_is_truly_constant(scenario):
+    rng = np.random.default_rng(0)
+    for o in scenario.obstacles:
+        t = np.sort(rng.uniform(0, 200, 50))
+        # arc length travelled = speed x time, exactly (modulo the path length)
+        s0 = (o.phase + o.speed * t) % o.length
+        p = o.positions(t)
+        cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(np.vstack([o.vertices, o.vertices[:1]]), axis=0).T))])
+        closed = np.vstack([o.vertices, o.vertices[:1]])
+        q = np.stack([np.interp(s0, cum, closed[:, 0]), np.interp(s0, cum, closed[:, 1])], 1)
+        assert np.allclose(p, q, atol=1e-9)
+        # and over short steps with no vertex crossed, |b(t + d) - b(t)| = speed d
+        step = 1e-4
+        moved = np.hypot(*(o.positions(t + step) - p).T)
+        straight = np.array([len(o.breakpoints(a, a + step)) == 0 for a in t])
+        assert np.allclose(moved[straight], o.speed * step, rtol=1e-6)
+
+
+def test_same_seed_same_scenario_and_start_is_not_ics():
+    a, b = make_scenario(CFG, 5), make_scenario(CFG, 5)
+    assert all(np.array_equal(x.vertices, y.vertices) and x.phase == y.phase for x, y in zip(a.obstacles, b.obstacles))
+    assert np.array_equal(a.goals, b.goals) and np.array_equal(a.start, b.start)
+    assert not S.ICSChecker(CFG.robot()).check(a.start, a.truth(0.0)).is_ics
+    assert np.all(a.start[2:] == 0.0)
+    c = make_scenario(CFG, 6)
+    assert not np.array_equal(a.goals, c.goals)
+
+
+@pytest.mark.parametrize("t_f", [1.0, 3.0, 5.0])
+def test_world_model_is_the_truth_up_to_t_f_then_linear(scenario, t_f):
+    truth = scenario.truth(12.3)
+    model = world_model(truth, t_f)
+    t = np.linspace(0, t_f, 777)
+    for o, m in zip(truth.obstacles, model.obstacles):
+        assert np.allclose(m.positions(t), o.positions(t), atol=1e-9)
+        assert m.horizon == pytest.approx(t_f)
+        assert np.hypot(*m.tail_velocity) == pytest.approx(o.speed, rel=1e-6)
+        late = m.positions(np.array([t_f + 1.0, t_f + 2.0]))
+        assert np.allclose(late[1] - late[0], m.tail_velocity)
+    assert world_model(truth, math.inf) is truth
+
+
+class Constant(Scheme):
+    name = "constant"
+
+    def __init__(self, robot, control):
+        super().__init__(robot)
+        self.u = np.asarray(control, float)
+
+    def decide(self, state, goal, world):
+        return Decision(self.u.copy(), True, 1, 1, 0.0)
+
+
+def _custom(obstacles, start, duration=5.0):
+    cfg = BenchmarkConfig(duration=duration)
+    return Scenario(cfg, 0, tuple(obstacles), (), np.array([[90.0, 90.0]]), np.array(start, float))
+
+
+def test_grazing_contact_between_two_periods_is_counted():
+    """A 10 m/s obstacle passes 1.49 m from the resting robot (R = 1.5): contact for 35 ms,
+    inside [2.0, 2.1] s; at every period boundary the distance exceeds R."""
+    y = 50.0 + 1.49
+    x0 = 50.0 - 10.0 * 2.05
+    path = [[x0, y], [x0 + 4000.0, y], [x0 + 2000.0, y + 3000.0]]
+    obs = S.PeriodicPrediction(path, 10.0, 1.0, 0.0)
+    sc = _custom([obs], [50.0, 50.0, 0.0, 0.0])
+    ends = np.arange(0, 5.01, 0.1)
+    assert np.hypot(*(obs.positions(ends) - [50.0, 50.0]).T).min() > 1.5
+    res = simulate(Constant(CFG.robot(), [0.0, 0.0]), sc, math.inf)
+    assert res.collisions == 1 and res.obstacle_collisions == 1
+    assert res.collision_times == [2.0]
+
+
+def test_a_long_overlap_is_counted_once():
+    still = S.PeriodicPrediction([[50.0, 50.0], [50.5, 50.0]], 0.0, 1.0)
+    res = simulate(Constant(CFG.robot(), [0.0, 0.0]), _custom([still], [50.0, 50.0, 0.0, 0.0]), math.inf)
+    assert res.collisions == 1
+    # a robot that drives into the wall and stays in contact: one wall episode
+    res = simulate(Constant(CFG.robot(), [3.0, 0.0]), _custom([], [97.0, 50.0, 0.0, 0.0], duration=3.0), math.inf)
+    assert res.wall_collisions == 1 and res.collisions == 1
+
+
+def test_period_contacts_is_exact_for_a_fast_crossing():
+    world = S.WorldModel([S.LinearPrediction([-5.0, 0.9999], [100.0, 0.0], 0.5)])  # passes 0.9999 m < R = 1 m
+    hits, wall = period_contacts(np.array([0.0, 0.0, 0.0, 0.0]), np.zeros(2), 0.1, 0.5, world)
+    assert hits[0] and not wall
+    miss = S.WorldModel([S.LinearPrediction([-5.0, 1.0001], [100.0, 0.0], 0.5)])
+    assert not period_contacts(np.zeros(4), np.zeros(2), 0.1, 0.5, miss)[0][0]
+
+
+def _strip(records):
+    return [{k: v for k, v in r.items() if not k.startswith("decision_ms")} for r in records]
+
+
+def test_runs_are_deterministic_and_independent_of_workers(tmp_path):
+    specs = [RunSpec(sc, tf, seed, 2.0) for sc in ("TVDW", "ICS-AVOID") for tf in (1.0, 5.0) for seed in (0, 1)]
+    a = run_grid(specs, CFG, tmp_path / "a", workers=1, progress=False)
+    b = run_grid(specs, CFG, tmp_path / "b", workers=2, progress=False)
+    assert _strip(a) == _strip(b)
+    assert [r["scheme"] for r in a] == [s.scheme for s in specs]
+
+
+def test_an_interrupted_sweep_resumes_without_losing_or_duplicating(tmp_path):
+    specs = [RunSpec("NLVO", 1.0, seed, 1.0) for seed in range(4)]
+    run_grid(specs[:2], CFG, tmp_path, workers=1, progress=False)
+    files = sorted((tmp_path / "runs").iterdir())
+    stamps = {f.name: os.stat(f).st_mtime_ns for f in files}
+    recs = run_grid(specs, CFG, tmp_path, workers=1, progress=False)
+    assert len(recs) == 4 and sorted(r["seed"] for r in recs) == [0, 1, 2, 3]
+    for f in files:
+        assert os.stat(f).st_mtime_ns == stamps[f.name]            # finished runs untouched
+    assert len(list((tmp_path / "runs").iterdir())) == 4          # no leftovers or duplicates
+
+
+def test_report_layout_and_statistics():
+    recs = [{"scheme": s, "t_f": t, "seed": i, "collisions": c, "goals_reached": 1, "distance": 1.0,
+             "no_admissible_steps": 0, "decision_ms_median": 1.0, "decision_ms_p99": 2.0}
+            for s, c0 in (("TVDW", 5), ("ICS-AVOID", 0)) for t in (1.0, 3.0) for i, c in enumerate([c0, c0 + 1, c0 + 2])]
+    text = table_i(recs)
+    assert "| TVDW | 1 | 5 (5) | 5 (6) |" in text and "**6.0** ± 2.5 (9.2)" in text
+    m, h = mean_ci([1.0, 2.0, 3.0])
+    assert m == 2.0 and h == pytest.approx(4.302652729911275 / math.sqrt(3))
+    f = findings(recs)
+    assert "fewest collisions at every t_F: yes" in f and "TVDW has the most collisions at every t_F: yes" in f
+    assert PAPER["ICS-AVOID"][3.0] == [0, 0, 0, 0, 0]
+
+
+def test_cli_validates_and_runs(tmp_path, capsys):
+    for bad in (["--tf", "-1"], ["--runs", "0"], ["--schemes", "DWA"], ["--tf", "soon"]):
+        with pytest.raises(SystemExit):
+            parse_args(bad)
+    assert parse_args(["--tf", "inf"]).tf == [math.inf]
+    out = tmp_path / "res"
+    main(["--runs", "1", "--duration", "1", "--tf", "1", "--schemes", "TVDW", "--no-plots", "--out", str(out),
+          "--workers", "1"])
+    text = capsys.readouterr().out
+    assert "Table I" in text and "| TVDW | 1 |" in text
+    data = json.loads((out / "results.json").read_text())
+    assert data["runs"][0]["scheme"] == "TVDW" and (out / "results.csv").read_text().startswith("scheme,t_f,seed")
+    # another configuration in the same folder is refused, not mixed
+    with pytest.raises(SystemExit):
+        main(["--runs", "1", "--duration", "2", "--tf", "1", "--schemes", "TVDW", "--no-plots", "--out", str(out)])
+
+
+def test_plots_are_made(tmp_path, scenario):
+    from benchmarks import plots
+    recs = [{"scheme": "TVDW", "t_f": 1.0, "seed": 3, "collisions": 2, "goals_reached": 1,
+             "trajectory": [(0.0, 10.0, 10.0), (0.1, 10.5, 10.2)], "collision_times": [0.1]}]
+    plots.workspace(scenario, tmp_path / "w.png")
+    plots.ics_slice(scenario, tmp_path / "i.png", 0.0, (3.0, 0.0), 5.0, resolution=8)
+    plots.trajectory(scenario, recs[0], tmp_path / "t.png")
+    plots.collisions_vs_tf(recs, tmp_path / "c.png")
+    for n in ("w", "i", "t", "c"):
+        assert (tmp_path / f"{n}.png").stat().st_size > 10_000
