@@ -1,0 +1,128 @@
+"""``python -m benchmarks.perf``: performance figures of SPEC §10, measured in one process.
+
+* one ICS check, fast engine and reference checker side by side on the same
+  states (23 obstacles near the robot, SPEC §9 robot), with the ratio, the
+  agreement of the verdicts and the share of states in ICS_E;
+* the decision time of each scheme on states taken from a real benchmark run
+  (t_F = 5 s), median and p99.
+
+Timings are ``time.perf_counter`` around each call; medians over many states.
+Prints a table and writes ``perf.json`` (``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+import safety as S
+from proofs import ReferenceChecker
+
+from .runner import make_scheme, write_atomic
+from .scenario import BenchmarkConfig, make_scenario, world_model
+
+
+def _states_near(world: S.WorldModel, n: int, rng, v_max: float) -> list[np.ndarray]:
+    out = []
+    while len(out) < n:
+        o = world.obstacles[rng.integers(len(world.obstacles))]
+        p = o.position(0.0) + rng.normal(0.0, 3.0, 2)
+        if not (1.0 < p[0] < 99.0 and 1.0 < p[1] < 99.0):
+            continue
+        a = rng.uniform(0, 2 * np.pi)
+        out.append(np.array([*p, *(rng.uniform(0, v_max) * np.array([np.cos(a), np.sin(a)]))]))
+    return out
+
+
+def ics_check_figures(config: BenchmarkConfig, world: S.WorldModel, states, ref_states: int) -> dict:
+    robot = config.robot()
+    fast, ref = S.ICSChecker(robot), ReferenceChecker(robot)
+    tf, tr, agree, ics = [], [], 0, 0
+    for s in states:
+        t0 = time.perf_counter()
+        v = fast.check(s, world)
+        tf.append(time.perf_counter() - t0)
+        ics += v.is_ics
+    for s in states[:ref_states]:
+        v = fast.check(s, world)
+        t0 = time.perf_counter()
+        w = ref.check(s, world)
+        tr.append(time.perf_counter() - t0)
+        agree += v.is_ics == w.is_ics
+    fast_same = np.median(tf[:ref_states])
+    return {"states": len(states), "fast_us_median": 1e6 * float(np.median(tf)), "fast_us_p99": 1e6 * float(np.percentile(tf, 99)),
+            "reference_states": ref_states, "reference_us_median": 1e6 * float(np.median(tr)),
+            "fast_us_median_same_states": 1e6 * float(fast_same), "speedup_median": float(np.median(tr) / fast_same),
+            "verdicts_agree": agree, "ics_share": ics / len(states)}
+
+
+def decision_figures(config: BenchmarkConfig, seed: int, t_f: float, steps: int, schemes) -> dict:
+    """States from a real ICS-AVOID run; every scheme decides on the same (state, goal, model)."""
+    sc = make_scenario(config, seed)
+    robot = config.robot()
+    driver = make_scheme("ICS-AVOID", config, t_f)
+    s, gi = sc.start.copy(), 0
+    samples = []
+    for k in range(steps):
+        model = world_model(sc.truth(k * robot.dt), t_f)
+        goal = sc.goals[gi]
+        samples.append((s.copy(), goal, model))
+        s = robot.step(s, driver.decide(s, goal, model).control)
+        if np.hypot(*(s[:2] - goal)) <= config.goal_tolerance:
+            gi += 1
+    out = {}
+    for name in schemes:
+        scheme = make_scheme(name, config, t_f)
+        ts = []
+        for st, goal, model in samples:
+            t0 = time.perf_counter()
+            scheme.decide(st, goal, model)
+            ts.append(time.perf_counter() - t0)
+        ms = 1e3 * np.array(ts)
+        out[name] = {"ms_median": float(np.median(ms)), "ms_p99": float(np.percentile(ms, 99)), "steps": len(ms)}
+    return out
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.perf", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--states", type=int, default=2000)
+    p.add_argument("--reference-states", type=int, default=200)
+    p.add_argument("--steps", type=int, default=600, help="decision samples from one benchmark run")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=Path("results"))
+    a = p.parse_args(argv)
+    cfg = BenchmarkConfig()
+    rng = np.random.default_rng(a.seed)
+    robot = cfg.robot()
+    # (1) 23 linear obstacles in 100 m x 100 m, states near them
+    lin = S.WorldModel([S.LinearPrediction(rng.uniform(5, 95, 2), rng.uniform(1, 10) * (lambda a: np.array([np.cos(a), np.sin(a)]))(rng.uniform(0, 2 * np.pi)), 1.0)
+                        for _ in range(23)], cfg.workspace())
+    res = {"linear_23": ics_check_figures(cfg, lin, _states_near(lin, a.states, rng, robot.v_max), a.reference_states)}
+    # (2) the benchmark's t_F = 5 s world model
+    sc = make_scenario(cfg, a.seed)
+    bw = world_model(sc.truth(30.0), 5.0)
+    res["benchmark_tf5"] = ics_check_figures(cfg, bw, _states_near(bw, a.states, rng, robot.v_max), a.reference_states)
+    res["decisions_tf5"] = decision_figures(cfg, a.seed, 5.0, a.steps, ("TVDW", "NLVO", "ICS-AVOID"))
+    print("| ICS check | fast median (us) | fast p99 (us) | reference median (us) | speed-up | verdicts agree | ICS_E share |")
+    print("|---|---|---|---|---|---|---|")
+    for k in ("linear_23", "benchmark_tf5"):
+        r = res[k]
+        print(f"| {k} | {r['fast_us_median']:.0f} | {r['fast_us_p99']:.0f} | {r['reference_us_median']:.0f} | "
+              f"{r['speedup_median']:.1f}x | {r['verdicts_agree']}/{r['reference_states']} | {r['ics_share']:.1%} |")
+    print()
+    print("| decision (t_F = 5 s, states of a real run) | median (ms) | p99 (ms) |")
+    print("|---|---|---|")
+    for k, r in res["decisions_tf5"].items():
+        print(f"| {k} | {r['ms_median']:.2f} | {r['ms_p99']:.2f} |")
+    write_atomic(a.out / "perf.json", json.dumps(res, indent=1))
+    print(f"\nwritten: {a.out / 'perf.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
