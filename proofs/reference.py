@@ -41,7 +41,7 @@ SPEED_RTOL = 1e-9      # v_max slack
 
 # ---------------------------------------------------------------- geometry
 def _dist(ax: float, ay: float, bx: float, by: float) -> float:
-    return math.sqrt((ax - bx) ** 2 + (ay - by) ** 2)
+    return math.hypot(ax - bx, ay - by)
 
 
 def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: float) -> float:
@@ -52,9 +52,12 @@ def _point_segment(px: float, py: float, ax: float, ay: float, bx: float, by: fl
 
 
 def _point_ray(px: float, py: float, ax: float, ay: float, vx: float, vy: float) -> float:
-    vv = vx * vx + vy * vy
-    s = 0.0 if vv == 0.0 else max(0.0, ((px - ax) * vx + (py - ay) * vy) / vv)
-    return _dist(px, py, ax + s * vx, ay + s * vy)
+    n = math.hypot(vx, vy)          # not vx*vx + vy*vy: that underflows for a tiny, non-zero speed
+    if n == 0.0:
+        return _dist(px, py, ax, ay)
+    ux, uy = vx / n, vy / n
+    s = max(0.0, (px - ax) * ux + (py - ay) * uy)
+    return _dist(px, py, ax + s * ux, ay + s * uy)
 
 
 # ---------------------------------------------------------------- predictions, from raw data
@@ -67,13 +70,13 @@ class RawObstacle:
             self.kind = "linear"
             self.p = [float(x) for x in pred.position0]
             self.v = [float(x) for x in pred.velocity]
-            self.w = math.sqrt(self.v[0] ** 2 + self.v[1] ** 2)
+            self.w = math.hypot(self.v[0], self.v[1])
         elif isinstance(pred, SampledPrediction):
             self.kind = "sampled"
             self.t = [float(x) for x in pred.times]
             self.q = [(float(a), float(b)) for a, b in pred.samples]
             self.v = [float(x) for x in pred.tail_velocity]
-            w = math.sqrt(self.v[0] ** 2 + self.v[1] ** 2)
+            w = math.hypot(self.v[0], self.v[1])
             for i in range(len(self.t) - 1):
                 seg = _dist(*self.q[i], *self.q[i + 1]) / (self.t[i + 1] - self.t[i])
                 w = max(w, seg)

@@ -113,9 +113,10 @@ class _Pack:
         that a value may be replaced by a lower bound that already exceeds ``enough[n]``."""
         o = self.ray_o[None] + self.ray_v[None] * np.maximum(0.0, ts[:, None] - self.ray_t[None])[..., None]
         q = points[:, None, :] - o
-        vv = np.einsum("ni,ni->n", self.ray_v, self.ray_v)
-        sc = np.maximum(0.0, np.einsum("cni,ni->cn", q, self.ray_v) / np.where(vv > 0, vv, 1.0))
-        q = q - sc[..., None] * self.ray_v[None]
+        sp = np.hypot(self.ray_v[:, 0], self.ray_v[:, 1])              # hypot: no underflow of |v|^2
+        dirs = self.ray_v / np.where(sp > 0, sp, 1.0)[:, None]          # zero rows stay zero (static)
+        sc = np.maximum(0.0, np.einsum("cni,ni->cn", q, dirs))
+        q = q - sc[..., None] * dirs[None]
         d = np.hypot(q[..., 0], q[..., 1])
         if not len(self.owners):
             return d
@@ -341,6 +342,28 @@ class ICSChecker:
                 t_fail = np.where(np.isinf(t_fail) & (r <= self.margin), n * dt, t_fail)
             out[idx] = t_fail
         return out
+
+    def latest_collision(self, state: np.ndarray, controls: np.ndarray, world: WorldModel) -> int:
+        """Index of the control whose first predicted collision comes latest (a best effort when
+        nothing is admissible): the first failing time of its transition if that fails, else ``dt``
+        plus the latest first-failure time over the maneuvers of E(s'); ties go to the larger
+        transition clearance, then to the earlier control."""
+        from .maneuvers import integrate
+        robot, fam = self.robot, self.maneuvers
+        ids = np.array(fam.maneuvers, dtype=int)
+        u_sw = robot.a_max * fam._units[ids[:, 0]]  # type: ignore[attr-defined]
+        C = controls.shape[0]
+        one = integrate(robot, state, controls, np.ones(C, dtype=int))
+        first = ManeuverPlan(one.ids, one.starts[:2], one.controls[:1], np.minimum(one.n_periods, 1),
+                             one.admitted, one.starts[1, :, :2].copy())
+        t_tr = self.failure_times(first, world, rest=False)
+        states1 = np.array([robot.step(state, u) for u in controls])
+        rows = integrate(robot, np.repeat(states1, len(ids), axis=0), np.tile(u_sw, (C, 1)), np.tile(ids[:, 1], C))
+        ok = rows.admitted | np.tile(ids[:, 1] == 0, C)
+        late = np.where(ok, self.failure_times(rows, world.shifted(robot.dt)), -np.inf).reshape(C, -1).max(axis=1)
+        score = np.where(np.isinf(t_tr), robot.dt + late, t_tr)
+        clr = self.transitions_clearance(state, controls, world)
+        return int(np.lexsort((np.arange(C), -clr, -score))[0])
 
     def best_clearance(self, state: object, world: WorldModel) -> float:
         """``max`` over E(s) of ``c(e)`` (all maneuvers, no early exit): how close ``s`` is to leaving ICS_E."""

@@ -71,13 +71,18 @@ def _point_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -
 
 
 def _point_ray_distances(points: np.ndarray, origins: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-    """Exact distance from ``points[k]`` to the ray ``origins[k] + velocity * s``, ``s >= 0``."""
+    """Exact distance from ``points[k]`` to the ray ``origins[k] + velocity * s``, ``s >= 0``.
+
+    The direction is normalised with ``hypot`` first, so a tiny but non-zero velocity
+    (whose square would underflow) still gives the whole ray, as it must.
+    """
     q = points - origins
-    vv = float(velocity @ velocity)
-    if vv == 0.0:
+    speed = float(np.hypot(velocity[0], velocity[1]))
+    if speed == 0.0:
         return np.hypot(q[:, 0], q[:, 1])
-    s = np.maximum(0.0, (q @ velocity) / vv)
-    d = q - s[:, None] * velocity[None, :]
+    u = velocity / speed
+    s = np.maximum(0.0, q @ u)
+    d = q - s[:, None] * u[None, :]
     return np.hypot(d[:, 0], d[:, 1])
 
 

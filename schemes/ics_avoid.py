@@ -84,29 +84,8 @@ class ICSAvoid(Scheme):
                     witness, clearance = quick[j], c
                 self._hint = checker.maneuvers.tail(witness)  # type: ignore[arg-type]
                 return Decision(cands[g].copy(), True, len(cands), evaluated, min(float(tc[g]), clearance), witness)
-        # best effort: the kernel control whose first collision comes latest, over the transition
-        # and then the best maneuver from the next state (ties: the larger clearance bound)
-        from safety.maneuvers import integrate
+        # best effort: the kernel control whose first predicted collision comes latest
         pool = np.nonzero(is_kernel)[0]
-        fam = checker.maneuvers
-        ids = np.array(fam.maneuvers, dtype=int)
-        u_sw = robot.a_max * fam._units[ids[:, 0]]  # type: ignore[attr-defined]
-        one = integrate(robot, s, cands[pool], np.ones(len(pool), dtype=int))   # transition, then brake
-        t_tr = checker.failure_times(_first_period(one), world, rest=False)
-        states1 = np.array([robot.step(s, cands[i]) for i in pool])
-        rows = integrate(robot, np.repeat(states1, len(ids), axis=0), np.tile(u_sw, (len(pool), 1)),
-                         np.tile(ids[:, 1], len(pool)))
-        late = np.where(rows.admitted | np.tile(ids[:, 1] == 0, len(pool)),
-                        checker.failure_times(rows, w1), -np.inf).reshape(len(pool), -1).max(axis=1)
-        score = np.where(np.isinf(t_tr), robot.dt + late, t_tr)
-        clr = tc[pool]
-        k = int(np.lexsort((-clr, -score))[0])
+        k = checker.latest_collision(s, cands[pool], world)
         self._hint = None
-        return Decision(cands[pool[k]].copy(), False, len(cands), evaluated + len(pool), float(clr[k]))
-
-
-def _first_period(plan):
-    """The first period of every row of ``plan`` (a one-period plan)."""
-    from safety import ManeuverPlan
-    return ManeuverPlan(plan.ids, plan.starts[:2], plan.controls[:1], np.minimum(plan.n_periods, 1),
-                        plan.admitted, plan.starts[1, :, :2].copy())
+        return Decision(cands[pool[k]].copy(), False, len(cands), evaluated + len(pool), float(tc[pool[k]]))

@@ -90,6 +90,19 @@ def test_trace_distance_is_exact(pred, point, t0):
     assert truth <= d + gap
 
 
+@pytest.mark.parametrize("speed", [2.585740550142861e-217, 4.6080473e-148, 1e-300])
+def test_trace_of_a_very_slow_obstacle_is_still_the_whole_ray(speed):
+    """|v|^2 underflows to 0 here, yet the obstacle does reach (1, 0) eventually: distance 0, not 1.
+    (Found by Hypothesis in CI; the reference and the fast engine both handle it.)"""
+    pred = S.LinearPrediction([0.0, 0.0], [speed, 0.0], 1.0)
+    assert float(pred.trace_distances(np.array([[1.0, 0.0]]), np.array([0.0]))[0]) == 0.0
+    world = S.WorldModel([pred])
+    r = S.PointMass(0.5, 3.0, 0.1)
+    assert S.ICSChecker(r).maneuver_clearance([1.0, 0.0, 0.0, 0.0], (0, 0), world) < 0
+    from proofs import ReferenceChecker
+    assert ReferenceChecker(r).maneuver_clearance([1.0, 0.0, 0.0, 0.0], (0, 0), world) < 0
+
+
 def test_sampled_prediction_interpolates_then_extrapolates():
     p = S.SampledPrediction([0, 1, 2], [[0, 0], [1, 0], [1, 1]], 0.5)
     assert p.positions(np.array([0.5, 1.5, 4.0])) == pytest.approx(np.array([[0.5, 0], [1, 0.5], [1, 3]]))

@@ -1,0 +1,265 @@
+"""A safety filter for other code's controllers (SPEC §8; paper §II.C).
+
+``SafetyFilter(checker).filter(state, u_nominal, world)`` returns the nominal
+control with its certificate whenever it is admissible (the transition is
+certified collision-free and the next state is outside ICS_E); otherwise the
+closest admissible control it finds, with its certificate:
+
+1. **Guarantee**: the first control of the current state's witness maneuver.
+   By the kernel theorem (proofs/THEOREMS.md, T6) it is admissible whenever
+   the state is outside ICS_E.
+2. **Pool**: the Safe Control Kernel plus a polar grid of ``|u| <= a_max``
+   (``rings x directions``); the ``budget`` controls nearest the nominal that
+   are nearer than the best so far are checked, nearest first.
+3. **Projection** (the refinement): a convex program moves towards the nominal,
+
+   .. math::  \\min_u |u - u_{nom}|^2 \\ \\text{s.t.}\\ |u| \\le a_{max},\\ A u \\le b ,
+
+   where ``A u <= b`` are the clearance constraints of the pool control's
+   certified path ("u for one period, then its witness maneuver"), linearised
+   in ``u`` around it (sample positions and rest point, by finite differences)
+   and tightened by the Lipschitz loss ``L h / 2`` and a buffer. ``|u| <= a_max``
+   is a second-order cone; the problem is built once with parameters (cvxpy,
+   Clarabel). The certifier decides: the projection is kept only if
+   :func:`safety.certify` accepts it, else the segment back to the best control
+   is bisected for the certified point nearest the nominal.
+4. **In ICS_E** (nothing admissible): a documented best effort - the kernel
+   control whose first predicted collision comes latest - with ``certificate =
+   None`` and a reason saying so. A certificate returned is always one that
+   :func:`proofs.check_certificate` accepts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _validate as V
+from .certify import Certificate, Refusal, certify
+from .checker import ICSChecker
+from .errors import InvalidInputError
+from .maneuvers import integrate
+from .world import WorldModel
+
+__all__ = ["SafetyFilter", "FilterResult"]
+
+
+@dataclass(frozen=True)
+class FilterResult:
+    """``control`` to apply; ``certificate`` (None only when the state is in ICS_E);
+    ``modified``: the nominal was replaced; ``reason`` in words; ``nominal``: why the nominal was
+    refused (None when it was admissible)."""
+
+    control: np.ndarray
+    certificate: Certificate | None
+    modified: bool
+    reason: str
+    nominal: Refusal | None = None
+
+
+class SafetyFilter:
+    """Minimal-change safety filter around an :class:`ICSChecker`.
+
+    ``rings`` x ``directions``: the polar grid of the pool; ``max_constraints``:
+    rows of the linearised program (the nearest samples are kept); ``buffer`` [m]:
+    extra clearance asked of the linearisation; ``bisections``: steps of the
+    segment search when the projection itself is not certified.
+    """
+
+    def __init__(self, checker: ICSChecker, *, rings: int = 4, directions: int = 24, max_constraints: int = 48,
+                 buffer: float = 0.05, bisections: int = 6, budget: int | None = None):
+        if not isinstance(checker, ICSChecker):
+            raise InvalidInputError("checker", checker, "an ICSChecker")
+        self.checker = checker
+        self.robot = checker.robot
+        self.rings = V.integer("rings", rings, minimum=1)
+        self.directions = V.integer("directions", directions, minimum=1)
+        self.max_constraints = V.integer("max_constraints", max_constraints, minimum=1)
+        self.buffer = V.real("buffer", buffer, nonnegative=True)
+        self.bisections = V.integer("bisections", bisections, minimum=0)
+        self.budget = None if budget is None else V.integer("budget", budget, minimum=0)
+        a = self.robot.a_max
+        grid = [np.zeros(2)]
+        for i in range(1, self.rings + 1):
+            for j in range(self.directions):
+                th = 2 * np.pi * (j + 0.5 * (i % 2)) / self.directions
+                grid.append(a * i / self.rings * np.array([np.cos(th), np.sin(th)]))
+        self._grid = np.array(grid)
+        self._qp = None
+
+    # -- the convex program, built once ---------------------------------------
+    def _program(self):
+        if self._qp is None:
+            import cvxpy as cp
+            u = cp.Variable(2)
+            nom = cp.Parameter(2)
+            A = cp.Parameter((self.max_constraints, 2))
+            b = cp.Parameter(self.max_constraints)
+            prob = cp.Problem(cp.Minimize(cp.sum_squares(u - nom)), [cp.norm(u, 2) <= self.robot.a_max, A @ u <= b])
+            self._qp = (prob, u, nom, A, b)
+        return self._qp
+
+    # -- public -----------------------------------------------------------
+    def filter(self, state: object, u_nominal: object, world: WorldModel) -> FilterResult:
+        robot, checker = self.robot, self.checker
+        s = robot.state(state)
+        u_nom = robot.control(u_nominal, "u_nominal")
+        if not isinstance(world, WorldModel):
+            raise InvalidInputError("world", world, "a WorldModel")
+        first = certify(checker, s, u_nom, world)
+        if first.ok:
+            return FilterResult(u_nom.copy(), first, False, "nominal control is admissible")
+        refusal: Refusal = first  # type: ignore[assignment]
+        target = u_nom if robot.control_ok(u_nom) else u_nom * (robot.a_max / float(np.hypot(*u_nom)))
+        # 1. the guarantee: the first control of the current witness (kernel theorem, T6)
+        here = checker.check(s, world)
+        if here.is_ics:
+            return self._best_effort(s, world, refusal)
+        plan = checker.maneuvers.plan(robot, s)
+        i = checker.maneuvers.index(here.witness)
+        u_ref = plan.controls[0, i] if plan.n_periods[i] else np.zeros(2)
+        best = certify(checker, s, u_ref, world, hint=checker.maneuvers.tail(here.witness))
+        if not best.ok:  # pragma: no cover - T6 says this cannot happen (rounding aside)
+            return self._best_effort(s, world, refusal)
+        # 2. pool controls nearer the nominal than the best so far, nearest first (bounded budget)
+        found = self._nearest_in_pool(s, target, world, float(np.hypot(*(best.control - target))))
+        if found is not None:
+            c = certify(checker, s, found[0], world, hint=found[1])
+            if c.ok:
+                best = c
+        # 3. the projection towards the nominal, linearised around the best certified control
+        if float(np.hypot(*(best.control - target))) > 1e-9:
+            better = self._project(s, target, best.control, best, world)
+            if better is not None:
+                best = better
+        return FilterResult(best.control.copy(), best, True, f"nominal refused ({refusal.reason}); "
+                            f"nearest certified control", refusal)
+
+    # -- steps -------------------------------------------------------------
+    def _nearest_in_pool(self, s: np.ndarray, target: np.ndarray, world: WorldModel, within: float):
+        """The admissible pool control nearest ``target`` among the ``budget`` nearest that are
+        closer than ``within``, with its witness; None if none is admissible."""
+        robot, checker = self.robot, self.checker
+        pool = np.vstack([self._grid, checker.kernel(s)])
+        dist = np.hypot(*(pool - target).T)
+        order = np.argsort(dist, kind="stable")
+        order = order[dist[order] < within - 1e-12]
+        if self.budget is not None:
+            order = order[: self.budget]
+        if not len(order):
+            return None
+        pool = pool[order]
+        tc = checker.transitions_clearance(s, pool, world)
+        v1 = s[2:][None, :] + pool * robot.dt
+        ok = (tc > checker.margin) & np.array([robot.speed_ok(float(x)) for x in np.hypot(*v1.T)])
+        idx = np.nonzero(ok)[0]
+        w1 = world.shifted(robot.dt)
+        pos, sizes = 0, [4, 16]
+        while pos < len(idx):
+            size = sizes.pop(0) if sizes else len(idx)
+            group = idx[pos: pos + size]
+            pos += len(group)
+            states = np.array([robot.step(s, pool[i]) for i in group])
+            for i, v in zip(group, checker.check_many(states, w1)):
+                if not v.is_ics:
+                    return pool[i].copy(), v.witness
+        return None
+
+    def _constraints(self, s: np.ndarray, u0: np.ndarray, cert: Certificate, world: WorldModel):
+        """Linearised clearance rows ``A u <= b`` of the path "u, then cert.witness" around ``u0``."""
+        robot, checker = self.robot, self.checker
+        fam = checker.maneuvers
+        j, k = cert.witness
+        eps = 1e-4
+        us = np.array([u0, u0 + [eps, 0.0], u0 + [0.0, eps]])
+        paths = []
+        for u in us:
+            s1 = robot.step(s, u) if robot.control_ok(u) else robot.step(s, u0)
+            plan = integrate(robot, s1, robot.a_max * fam._units[[j]], np.array([k]))  # type: ignore[attr-defined]
+            m, dt = checker.substeps, robot.dt
+            tau = np.arange(m) * dt / m
+            starts = np.vstack([s[None], plan.starts[:-1, 0]])
+            ctrls = np.vstack([u[None], plan.controls[:, 0]])
+            P = starts[:, None, :2] + starts[:, None, 2:] * tau[None, :, None] + 0.5 * ctrls[:, None, :] * (tau ** 2)[None, :, None]
+            paths.append(np.vstack([P.reshape(-1, 2), plan.starts[-1, 0, :2][None]]))
+        G = min(len(p) for p in paths)
+        P0 = paths[0][:G]
+        J = np.stack([(paths[1][:G] - P0) / eps, (paths[2][:G] - P0) / eps], axis=2)      # (G, 2, 2)
+        times = cert.times[:G]
+        h = robot.dt / checker.substeps
+        rows, rhs, slack = [], [], []
+        Lmax = float(np.max(cert.robot_speed_bounds)) if len(cert.robot_speed_bounds) else 0.0
+        for o in world.obstacles:
+            b = o.positions(times)
+            diff = P0 - b
+            d = np.hypot(*diff.T)
+            n = diff / np.maximum(d, 1e-12)[:, None]
+            need = robot.radius + o.radius + checker.margin + 0.5 * (Lmax + o.speed_bound) * h + self.buffer
+            # d + n^T J (u - u0) >= need   <=>   -(n^T J) u <= d - need - n^T J u0
+            g = np.einsum("gi,gij->gj", n, J)
+            rows.append(-g)
+            rhs.append(d - need - g @ u0)
+            slack.append(d - need)
+        ws = world.workspace
+        if ws is not None:
+            r = robot.radius + checker.margin + self.buffer
+            for ax, lo, hi in ((0, ws.xmin, ws.xmax), (1, ws.ymin, ws.ymax)):
+                gx = J[:, ax, :]
+                # lo + r <= P0 + gx (u - u0) <= hi - r
+                rows += [-gx, gx]
+                rhs += [P0[:, ax] - lo - r - gx @ u0, hi - r - P0[:, ax] + gx @ u0]
+                slack += [P0[:, ax] - lo - r, hi - r - P0[:, ax]]
+        if not rows:
+            return np.zeros((0, 2)), np.zeros(0)
+        A, bb, sl = np.vstack(rows), np.concatenate(rhs), np.concatenate(slack)
+        keep = np.argsort(sl)[: self.max_constraints]          # the tightest rows
+        return A[keep], bb[keep]
+
+    def _project(self, s, target, u0, cert, world):
+        """The certified control nearest ``target`` found from ``u0``: the QP's solution if certified,
+        else the best certified point of bisections from ``u0`` towards it and towards ``target``."""
+        A, b = self._constraints(s, u0, cert, world)
+        prob, u, nom, Ap, bp = self._program()
+        K = self.max_constraints
+        Af = np.zeros((K, 2))
+        bf = np.full(K, 1e6)
+        Af[: len(A)], bf[: len(b)] = A, b
+        nom.value, Ap.value, bp.value = target, Af, bf
+        ends = []
+        try:
+            prob.solve(solver="CLARABEL")
+            if u.value is not None:
+                cand = np.array(u.value, float)
+                na = float(np.hypot(*cand))
+                ends.append(cand * (self.robot.a_max / na) if na > self.robot.a_max else cand)
+        except Exception:  # a solver failure only loses the refinement (documented)
+            pass
+        ends.append(np.asarray(target, float))
+        best, d_best = None, float(np.hypot(*(u0 - target)))
+        for end in ends:
+            c = certify(self.checker, s, end, world, hint=cert.witness)
+            if c.ok:
+                d = float(np.hypot(*(end - target)))
+                if d < d_best:
+                    best, d_best = c, d
+                continue
+            lo, hi = 0.0, 1.0
+            for _ in range(self.bisections):
+                mid = 0.5 * (lo + hi)
+                x = u0 + mid * (end - u0)
+                c = certify(self.checker, s, x, world, hint=cert.witness)
+                if c.ok:
+                    lo = mid
+                    d = float(np.hypot(*(x - target)))
+                    if d < d_best:
+                        best, d_best = c, d
+                else:
+                    hi = mid
+        return best
+
+    def _best_effort(self, s, world, refusal) -> FilterResult:
+        kernel = self.checker.kernel(s)
+        u = kernel[self.checker.latest_collision(s, kernel, world)].copy()
+        return FilterResult(u, None, True, f"state is in ICS_E: best effort (latest first collision), "
+                            f"nominal refused ({refusal.reason})", refusal)
