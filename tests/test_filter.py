@@ -1,0 +1,124 @@
+"""SPEC §8: the safety filter for other code's controllers."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+import safety as S
+from benchmarks.simulate import period_contacts
+from proofs import check_certificate
+from safety import strategies as sst
+
+ROBOT = S.PointMass(0.5, 3.0, 0.1, 5.0)
+
+
+def _aim_at_nearest(state, world, a_max):
+    """An adversarial nominal controller: full acceleration at the nearest obstacle."""
+    if not world.obstacles:
+        return np.array([a_max, 0.0])
+    c = np.array([o.position(0.0) for o in world.obstacles])
+    d = c[np.argmin(np.hypot(*(c - state[:2]).T))] - state[:2]
+    return a_max * d / max(float(np.hypot(*d)), 1e-9)
+
+
+@settings(max_examples=60)
+@given(sst.robots(v_max=(1.0, 6.0), allow_no_cap=False), st.data())
+def test_filter_returns_the_nominal_when_admissible_and_only_checked_certificates(robot, data):
+    world = data.draw(sst.worlds(max_obstacles=4, max_speed=robot.v_max))
+    checker = S.ICSChecker(robot, S.BrakingManeuvers(8, 4))
+    filt = S.SafetyFilter(checker, rings=2, directions=8)
+    s = data.draw(sst.states(robot, world))
+    u = data.draw(sst.controls(robot) | st.just(_aim_at_nearest(s, world, robot.a_max)))
+    res = filt.filter(s, u, world)
+    nominal = S.certify(checker, s, u, world)
+    if nominal.ok:
+        assert not res.modified and np.array_equal(res.control, u)
+        assert res.certificate is not None and res.nominal is None
+    else:
+        assert res.modified and res.nominal is not None and res.nominal.reason == nominal.reason
+    if checker.check(s, world).is_ics:
+        assert res.certificate is None and "ICS_E" in res.reason
+    else:
+        assert res.certificate is not None, "outside ICS_E the filter always certifies (kernel theorem)"
+    if res.certificate is not None:
+        assert np.array_equal(res.certificate.control, res.control)
+        check_certificate(res.certificate, world, robot=robot)
+    assert np.hypot(*res.control) <= robot.a_max * (1 + 1e-9)
+
+
+def test_filtered_adversarial_controller_never_collides():
+    """Closed loop, time-consistent model (linear and periodic obstacles, walls), the nominal
+    controller aiming at the nearest obstacle: zero collisions in continuous time."""
+    rng = np.random.default_rng(3)
+    checker = S.ICSChecker(ROBOT)
+    filt = S.SafetyFilter(checker)
+    modified = 0
+    for trial in range(6):
+        obs = [S.LinearPrediction(rng.uniform(0, 30, 2), rng.uniform(-4, 4, 2), 1.0) for _ in range(3)]
+        obs += [S.PeriodicPrediction(rng.uniform(2, 28, (5, 2)), rng.uniform(1, 6), 1.0, rng.uniform(0, 50)) for _ in range(2)]
+        world = S.WorldModel(obs, S.Workspace(0, 0, 30, 30))
+        while True:
+            s = np.array([*rng.uniform(2, 28, 2), 0.0, 0.0])
+            if not checker.check(s, world).is_ics:
+                break
+        for k in range(150):
+            res = filt.filter(s, _aim_at_nearest(s, world, ROBOT.a_max), world)
+            assert res.certificate is not None, (trial, k, res.reason)
+            modified += res.modified
+            hits, wall = period_contacts(s, res.control, ROBOT.dt, ROBOT.radius, world)
+            assert not hits.any() and not wall, (trial, k)
+            s = ROBOT.step(s, res.control)
+            world = world.shifted(ROBOT.dt)
+    assert modified > 50   # the filter really had to intervene
+
+
+def _dense_nearest(checker, s, u, world, rings=12, directions=48):
+    g = [np.zeros(2)] + [ROBOT.a_max * i / rings * np.array([np.cos(t), np.sin(t)])
+                         for i in range(1, rings + 1) for t in 2 * np.pi * np.arange(directions) / directions]
+    g = np.vstack([np.array(g), checker.kernel(s)])
+    tc = checker.transitions_clearance(s, g, world)
+    ok = (tc > checker.margin) & (np.hypot(*(s[2:] + g * ROBOT.dt).T) <= ROBOT.v_max * (1 + 1e-9))
+    idx = np.nonzero(ok)[0]
+    verdicts = checker.check_many(np.array([ROBOT.step(s, g[i]) for i in idx]), world.shifted(ROBOT.dt))
+    adm = [g[i] for i, v in zip(idx, verdicts) if not v.is_ics]
+    return min(float(np.hypot(*(a - u))) for a in adm)
+
+
+def test_filter_is_nearly_as_close_as_a_dense_search():
+    """Documented tolerance (docs/choices.md): the filtered control is at most 0.1 a_max farther
+    from the nominal than the nearest admissible control of a dense 12 x 48 polar search."""
+    rng = np.random.default_rng(1)
+    checker = S.ICSChecker(ROBOT)
+    filt = S.SafetyFilter(checker)
+    gaps = []
+    while len(gaps) < 12:
+        obs = [S.LinearPrediction(rng.uniform(0, 20, 2), rng.uniform(-5, 5, 2), rng.uniform(0.5, 1.5)) for _ in range(4)]
+        world = S.WorldModel(obs, S.Workspace(0, 0, 20, 20))
+        o = obs[rng.integers(4)]
+        s = np.r_[o.position0 + rng.normal(0, 2.5, 2), rng.uniform(-3, 3, 2)]
+        if np.hypot(*s[2:]) > 5.0:
+            continue
+        u = _aim_at_nearest(s, world, ROBOT.a_max)
+        res = filt.filter(s, u, world)
+        if not res.modified or res.certificate is None:
+            continue
+        gaps.append(float(np.hypot(*(res.control - u))) - _dense_nearest(checker, s, u, world))
+    assert max(gaps) <= 0.1 * ROBOT.a_max, gaps
+    assert np.median(gaps) <= 0.05 * ROBOT.a_max, gaps
+
+
+def test_filter_in_ics_e_gives_a_documented_best_effort():
+    world = S.WorldModel([S.LinearPrediction([0.3, 0.0], [0.0, 0.0], 1.0)])
+    res = S.SafetyFilter(S.ICSChecker(ROBOT)).filter([0.0, 0.0, 1.0, 0.0], [3.0, 0.0], world)
+    assert res.certificate is None and res.modified and "ICS_E" in res.reason
+    assert np.hypot(*res.control) <= ROBOT.a_max * (1 + 1e-9)
+
+
+def test_filter_bad_input():
+    f = S.SafetyFilter(S.ICSChecker(ROBOT))
+    with pytest.raises(S.InvalidInputError, match="u_nominal"):
+        f.filter([0, 0, 0, 0], [np.nan, 0], S.WorldModel([]))
+    with pytest.raises(S.InvalidInputError, match="checker"):
+        S.SafetyFilter("checker")
+    with pytest.raises(S.InvalidInputError, match="rings"):
+        S.SafetyFilter(S.ICSChecker(ROBOT), rings=0)
