@@ -160,7 +160,8 @@ class ICSChecker:
     """
 
     def __init__(self, robot: PointMass, maneuvers: BrakingManeuvers | None = None, *,
-                 substeps: int = DEFAULT_SUBSTEPS, margin: float = DEFAULT_MARGIN, chunk: int = 16):
+                 substeps: int = DEFAULT_SUBSTEPS, margin: float = DEFAULT_MARGIN, chunk: int = 16,
+                 compiled: bool = True):
         if not isinstance(robot, PointMass):
             raise InvalidInputError("robot", robot, "a PointMass")
         maneuvers = BrakingManeuvers() if maneuvers is None else maneuvers
@@ -171,12 +172,19 @@ class ICSChecker:
         self.substeps = V.integer("substeps", substeps, minimum=1)
         self.margin = V.real("margin", margin, nonnegative=True)
         self.chunk = V.integer("chunk", chunk, minimum=1)
+        #: use the compiled engine (:mod:`safety._kernel`) in :meth:`check` when the world packs
+        self.compiled = bool(compiled)
+        self._orders: dict = {}
 
     # -- public ----------------------------------------------------------
     def check(self, state: object, world: WorldModel, hint: tuple[int, int] | None = None) -> Verdict:
         """Is ``state`` in ICS_E under ``world``? A witness and its clearance if not."""
         s = self.robot.state(state)
         _check_world(world)
+        if self.compiled:
+            v = self._check_compiled(s, world, hint)
+            if v is not None:
+                return v
         plan = self.maneuvers.plan(self.robot, s)
         order = list(np.nonzero(plan.admitted)[0])
         if hint is not None:
@@ -207,12 +215,16 @@ class ICSChecker:
         """:meth:`check` for many states (C, 4) at once, vectorised across states and maneuvers
         (no early exit inside the batch; the witness is the best certified maneuver). No validation."""
         from .maneuvers import integrate
-        fam = self.maneuvers
-        ids = np.array(fam.maneuvers, dtype=int)
-        K = ids.shape[0]
         C = states.shape[0]
         if C == 0:
             return []
+        if self.compiled:   # one state at a time, with early exit, is faster compiled
+            out = [self._check_compiled(st, world, None) for st in states]
+            if all(v is not None for v in out):
+                return out  # type: ignore[return-value]
+        fam = self.maneuvers
+        ids = np.array(fam.maneuvers, dtype=int)
+        K = ids.shape[0]
         u_sw = self.robot.a_max * fam._units[ids[:, 0]]  # type: ignore[attr-defined]
         plan = integrate(self.robot, np.repeat(states, K, axis=0), np.tile(u_sw, (C, 1)), np.tile(ids[:, 1], C),
                          np.tile(ids, (C, 1)))
@@ -235,6 +247,55 @@ class ICSChecker:
             else:
                 out.append(Verdict(True, None, float("-inf"), K))
         return out
+
+    def _check_compiled(self, s: np.ndarray, world: WorldModel, hint) -> Verdict | None:
+        """The compiled engine (:mod:`safety._kernel`); None when the world cannot be packed."""
+        from ._kernel import check_kernel
+        fam, robot = self.maneuvers, self.robot
+        h = None if hint is None else fam.validate(hint)
+        order = self._orders.get(h)
+        if order is None:
+            ids = fam.maneuvers
+            order = np.array(ids if h is None else [h] + [m for m in ids if m != h], dtype=np.int64)
+            self._orders[h] = order
+        a, dt = robot.a_max, robot.dt
+        # periods a maneuver may need: k swerves, then the brake from at most |v| + k a dt
+        periods = fam.swerve_steps + int(np.ceil((float(np.hypot(s[2], s[3])) + a * dt * fam.swerve_steps) / (a * dt))) + 2
+        frame = self._frame(world, periods)
+        pack = frame.pack
+        if pack is None and world.obstacles:
+            return None
+        kd = world._cache.get("kernel")
+        if kd is None:
+            N = len(world.obstacles)
+            if N:
+                sp = np.hypot(pack.ray_v[:, 0], pack.ray_v[:, 1])
+                ray_dir = pack.ray_v / np.where(sp > 0, sp, 1.0)[:, None]
+                first = np.zeros(N, np.int64)
+                count = np.zeros(N, np.int64)
+                lo = np.zeros((N, 2))
+                hi = np.zeros((N, 2))
+                first[pack.owners], count[pack.owners] = pack.starts, pack.counts
+                lo[pack.owners], hi[pack.owners] = pack.box_lo, pack.box_hi
+                kd = (pack.ray_t, pack.ray_o, pack.ray_v, ray_dir, first, count, lo, hi,
+                      pack.ta, pack.tb, pack.a, pack.b)
+            else:
+                z2 = np.zeros((0, 2))
+                zi = np.zeros(0, np.int64)
+                kd = (np.zeros(0), z2, z2, z2, zi, zi, z2, z2, np.zeros(0), np.zeros(0), z2, z2)
+            world._cache["kernel"] = kd
+        ws = world.workspace
+        wsa = np.array([ws.xmin, ws.ymin, ws.xmax, ws.ymax]) if ws is not None else np.zeros(4)
+        B = world._cache[("grid", dt, self.substeps)][2]
+        vmax = -1.0 if robot.v_max is None else robot.v_max
+        idx, clr, n = check_kernel(s, a, dt, vmax, robot.radius, self.substeps, self.margin, fam._units,  # type: ignore[attr-defined]
+                                   order, B, frame.w, frame.R, ws is not None, wsa, *kd)
+        if idx == -2:  # pragma: no cover - the period bound above is generous
+            return None
+        if idx < 0:
+            return Verdict(True, None, float("-inf"), int(n))
+        j, k = int(order[idx, 0]), int(order[idx, 1])
+        return Verdict(False, (0, 0) if k == 0 else (j, k), float(clr), int(n))
 
     def maneuver_clearance(self, state: object, maneuver: tuple[int, int], world: WorldModel) -> float:
         """The clearance lower bound ``c(e)`` of one maneuver (``-inf`` if not in E(s))."""

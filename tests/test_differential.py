@@ -13,15 +13,17 @@ from safety import strategies as sst
 
 
 def _agree(robot, fam, world, s, hint=None, substeps=4):
-    fast = S.ICSChecker(robot, fam, substeps=substeps)
+    """Both fast engines - compiled (safety._kernel) and vectorised numpy - against the reference."""
     ref = ReferenceChecker(robot, fam, substeps=substeps)
-    a = fast.check(s, world, hint=hint)
     b = ref.check(s, world)
-    assert a.is_ics == b.is_ics, (s, a, b)
-    if not a.is_ics:
-        c = ref.maneuver_clearance(s, a.witness, world)
-        assert c > ref.margin
-        assert a.clearance <= c + 1e-9
+    for compiled in (True, False):
+        fast = S.ICSChecker(robot, fam, substeps=substeps, compiled=compiled)
+        a = fast.check(s, world, hint=hint)
+        assert a.is_ics == b.is_ics, (compiled, s, a, b)
+        if not a.is_ics:
+            c = ref.maneuver_clearance(s, a.witness, world)
+            assert c > ref.margin
+            assert a.clearance <= c + 1e-9
     return a
 
 
@@ -68,7 +70,7 @@ def test_batched_checks_equal_the_reference(robot, world, data):
     """check_many (vectorised across states, used by ICS-AVOID) gives the reference's verdicts."""
     fam = S.BrakingManeuvers(data.draw(st.integers(1, 12)), data.draw(st.integers(0, 5)))
     states = np.array([data.draw(sst.states(robot, world)) for _ in range(data.draw(st.integers(1, 5)))])
-    fast = S.ICSChecker(robot, fam)
+    fast = S.ICSChecker(robot, fam, compiled=False)    # the vectorised batch path
     ref = ReferenceChecker(robot, fam)
     for s, v in zip(states, fast.check_many(states, world, batch=data.draw(st.sampled_from([7, 1024])))):
         assert v.is_ics == ref.check(s, world).is_ics

@@ -1,0 +1,212 @@
+"""Compiled ICS check (numba): the meaning of :mod:`safety.checker`, one maneuver at a time,
+with early exit at the first failing interval.
+
+Same arithmetic as the vectorised engine - the dynamics of ``zoh_step`` (rest
+snap, exact final brake), the sample grid ``t = p dt + i h``, the Lipschitz
+interval bound of T1, the exact rest-phase trace distance of T2 (segments
+clipped at the stop time, then the tail ray) and the wall extremes of T3 -
+so the verdicts agree with the reference checker (tests/test_differential.py
+runs every engine against it).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+REST_SNAP = 1e-12
+SPEED_RTOL = 1e-9
+
+
+@njit(cache=True, fastmath=False)
+def _seg_dist(px, py, ax, ay, bx, by):
+    ux = bx - ax
+    uy = by - ay
+    den = ux * ux + uy * uy
+    s = 0.0
+    if den > 0.0:
+        s = ((px - ax) * ux + (py - ay) * uy) / den
+        if s < 0.0:
+            s = 0.0
+        elif s > 1.0:
+            s = 1.0
+    return math.hypot(px - (ax + s * ux), py - (ay + s * uy))
+
+
+@njit(cache=True, fastmath=False)
+def _rest_clearance(px, py, ts, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
+                    seg_ta, seg_tb, seg_a, seg_b):
+    """min over obstacles of (trace distance after ts) - R_i; a lower bound above the margin may replace it."""
+    best = np.inf
+    for i in range(R.shape[0]):
+        dt_ = ts - ray_t[i]
+        if dt_ < 0.0:
+            dt_ = 0.0
+        ox = ray_o[i, 0] + ray_v[i, 0] * dt_
+        oy = ray_o[i, 1] + ray_v[i, 1] * dt_
+        qx = px - ox
+        qy = py - oy
+        s = qx * ray_dir[i, 0] + qy * ray_dir[i, 1]
+        if s < 0.0:
+            s = 0.0
+        d = math.hypot(qx - s * ray_dir[i, 0], qy - s * ray_dir[i, 1])
+        if seg_count[i] > 0:
+            gx = max(box_lo[i, 0] - px, px - box_hi[i, 0], 0.0)
+            gy = max(box_lo[i, 1] - py, py - box_hi[i, 1], 0.0)
+            lb = math.hypot(gx, gy)
+            if lb > R[i] + margin:
+                if lb < d:
+                    d = lb
+            else:
+                for k in range(seg_first[i], seg_first[i] + seg_count[i]):
+                    ta = seg_ta[k]
+                    tb = seg_tb[k]
+                    if not tb > ts:
+                        continue
+                    ax = seg_a[k, 0]
+                    ay = seg_a[k, 1]
+                    bx = seg_b[k, 0]
+                    by = seg_b[k, 1]
+                    if ta < ts and math.isfinite(ta):
+                        f = (ts - ta) / (tb - ta)
+                        ax = ax + f * (bx - ax)
+                        ay = ay + f * (by - ay)
+                    e = _seg_dist(px, py, ax, ay, bx, by)
+                    if e < d:
+                        d = e
+        c = d - R[i]
+        if c < best:
+            best = c
+    return best
+
+
+@njit(cache=True, fastmath=False)
+def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, w, R, has_ws, ws,
+                 ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b):
+    """Return (index into order of the first certified maneuver or -1, its clearance, maneuvers evaluated)."""
+    h = dt / m
+    N = R.shape[0]
+    G = B.shape[1]
+    prev = np.empty(N)
+    for oi in range(order.shape[0]):
+        j = order[oi, 0]
+        k = order[oi, 1]
+        ux_sw = a * units[j, 0]
+        uy_sw = a * units[j, 1]
+        px = state[0]
+        py = state[1]
+        vx = state[2]
+        vy = state[3]
+        clr = np.inf
+        ok = True
+        g = 0
+        sp_prev = math.hypot(vx, vy)
+        for i in range(N):
+            prev[i] = math.hypot(px - B[i, 0, 0], py - B[i, 0, 1])
+        period = 0
+        xlo = px
+        xhi = px
+        ylo = py
+        yhi = py
+        while ok:
+            speed = math.hypot(vx, vy)
+            if period < k:
+                ux = ux_sw
+                uy = uy_sw
+                last = False
+            elif speed > 0.0:
+                c = min(a, speed / dt)
+                ux = -(c / speed) * vx
+                uy = -(c / speed) * vy
+                last = speed <= a * dt
+            else:
+                break
+            # samples inside the period, then its end
+            for sub in range(1, m + 1):
+                if sub < m:
+                    tau = sub * h
+                    qx = px + vx * tau + 0.5 * ux * (tau * tau)
+                    qy = py + vy * tau + 0.5 * uy * (tau * tau)
+                    sp = math.hypot(vx + ux * tau, vy + uy * tau)
+                else:
+                    qx = px + vx * dt + 0.5 * ux * dt * dt
+                    qy = py + vy * dt + 0.5 * uy * dt * dt
+                    nvx = vx + ux * dt
+                    nvy = vy + uy * dt
+                    scale = math.hypot(vx, vy) + math.hypot(ux, uy) * dt
+                    if math.hypot(nvx, nvy) <= REST_SNAP * scale or last:
+                        nvx = 0.0
+                        nvy = 0.0
+                    sp = math.hypot(nvx, nvy)
+                g += 1
+                if g >= G:
+                    return -2, 0.0, oi   # grid too short (caller grows it)
+                L = max(sp_prev, sp)
+                for i in range(N):
+                    d = math.hypot(qx - B[i, g, 0], qy - B[i, g, 1])
+                    bound = 0.5 * (prev[i] + d - (L + w[i]) * h) - R[i]
+                    prev[i] = d
+                    if bound < clr:
+                        clr = bound
+                if clr <= margin:
+                    ok = False
+                    break
+                sp_prev = sp
+            if not ok:
+                break
+            # walls: extremes of this period (end points and the parabola's vertex)
+            if has_ws:
+                ex = px + vx * dt + 0.5 * ux * dt * dt
+                ey = py + vy * dt + 0.5 * uy * dt * dt
+                xlo = min(xlo, ex)
+                xhi = max(xhi, ex)
+                ylo = min(ylo, ey)
+                yhi = max(yhi, ey)
+                if ux != 0.0:
+                    tv = -vx / ux
+                    if 0.0 < tv < dt:
+                        x = px + vx * tv + 0.5 * ux * tv * tv
+                        xlo = min(xlo, x)
+                        xhi = max(xhi, x)
+                if uy != 0.0:
+                    tv = -vy / uy
+                    if 0.0 < tv < dt:
+                        y = py + vy * tv + 0.5 * uy * tv * tv
+                        ylo = min(ylo, y)
+                        yhi = max(yhi, y)
+                wc = min(xlo - rad - ws[0], ylo - rad - ws[1], ws[2] - xhi - rad, ws[3] - yhi - rad)
+                if wc < clr:
+                    clr = wc
+                if clr <= margin:
+                    ok = False
+                    break
+            # advance the state exactly as zoh_step
+            npx = px + vx * dt + 0.5 * ux * dt * dt
+            npy = py + vy * dt + 0.5 * uy * dt * dt
+            nvx = vx + ux * dt
+            nvy = vy + uy * dt
+            scale = math.hypot(vx, vy) + math.hypot(ux, uy) * dt
+            if math.hypot(nvx, nvy) <= REST_SNAP * scale or last:
+                nvx = 0.0
+                nvy = 0.0
+            px, py, vx, vy = npx, npy, nvx, nvy
+            period += 1
+            if period <= k and vmax > 0.0 and math.hypot(vx, vy) > vmax * (1.0 + SPEED_RTOL):
+                ok = False   # not in E(s): exceeds v_max
+        if not ok:
+            continue
+        if has_ws and period == 0:
+            wc = min(px - rad - ws[0], py - rad - ws[1], ws[2] - px - rad, ws[3] - py - rad)
+            if wc < clr:
+                clr = wc
+            if clr <= margin:
+                continue
+        rc = _rest_clearance(px, py, period * dt, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
+                             box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+        if rc < clr:
+            clr = rc
+        if clr > margin:
+            return oi, clr, oi + 1
+    return -1, -np.inf, order.shape[0]
