@@ -84,17 +84,43 @@ def _rest_clearance(px, py, ts, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_fir
 
 @njit(cache=True, fastmath=False)
 def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, w, R, has_ws, ws,
-                 ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b):
-    """Return (index into order of the first certified maneuver or -1, its clearance, maneuvers evaluated)."""
+                 ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b,
+                 latest=False):
+    """Return (index into order of the first certified maneuver or -1, its clearance, maneuvers evaluated).
+
+    With ``latest``: evaluate every maneuver and return (index of the one whose bound fails
+    latest, that time - ``inf`` if certified -, count): the schemes' best-effort rule."""
     h = dt / m
     N = R.shape[0]
     G = B.shape[1]
     prev = np.empty(N)
+    best_i = -1
+    best_t = -np.inf
     for oi in range(order.shape[0]):
+        fail_t = np.inf
         j = order[oi, 0]
         k = order[oi, 1]
         ux_sw = a * units[j, 0]
         uy_sw = a * units[j, 1]
+        if k > 0 and vmax > 0.0:   # in E(s)? every swerve period-end speed <= v_max (same arithmetic)
+            wx = state[2]
+            wy = state[3]
+            admitted = True
+            for _ in range(k):
+                nx = wx + ux_sw * dt
+                ny = wy + uy_sw * dt
+                if math.hypot(nx, ny) <= REST_SNAP * (math.hypot(wx, wy) + math.hypot(ux_sw, uy_sw) * dt):
+                    nx = 0.0
+                    ny = 0.0
+                wx = nx
+                wy = ny
+                if math.hypot(wx, wy) > vmax * (1.0 + SPEED_RTOL):
+                    admitted = False
+                    break
+            if not admitted:
+                if latest and -np.inf > best_t:
+                    best_i = oi
+                continue
         px = state[0]
         py = state[1]
         vx = state[2]
@@ -152,6 +178,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, w, R, has_
                         clr = bound
                 if clr <= margin:
                     ok = False
+                    fail_t = period * dt + (sub - 1) * h   # the failing interval's start, as t = p dt + i h
                     break
                 sp_prev = sp
             if not ok:
@@ -181,6 +208,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, w, R, has_
                     clr = wc
                 if clr <= margin:
                     ok = False
+                    fail_t = period * dt
                     break
             # advance the state exactly as zoh_step
             npx = px + vx * dt + 0.5 * ux * dt * dt
@@ -193,20 +221,26 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, w, R, has_
                 nvy = 0.0
             px, py, vx, vy = npx, npy, nvx, nvy
             period += 1
-            if period <= k and vmax > 0.0 and math.hypot(vx, vy) > vmax * (1.0 + SPEED_RTOL):
-                ok = False   # not in E(s): exceeds v_max
-        if not ok:
-            continue
-        if has_ws and period == 0:
+        if ok and has_ws and period == 0:
             wc = min(px - rad - ws[0], py - rad - ws[1], ws[2] - px - rad, ws[3] - py - rad)
             if wc < clr:
                 clr = wc
             if clr <= margin:
-                continue
-        rc = _rest_clearance(px, py, period * dt, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
-                             box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
-        if rc < clr:
-            clr = rc
-        if clr > margin:
-            return oi, clr, oi + 1
+                ok = False
+                fail_t = 0.0
+        if ok:
+            rc = _rest_clearance(px, py, period * dt, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
+                                 box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+            if rc < clr:
+                clr = rc
+            if clr > margin:
+                if not latest:
+                    return oi, clr, oi + 1
+            else:
+                fail_t = period * dt
+        if latest and fail_t > best_t:
+            best_i = oi
+            best_t = fail_t
+    if latest:
+        return best_i, best_t, order.shape[0]
     return -1, -np.inf, order.shape[0]

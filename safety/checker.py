@@ -248,8 +248,9 @@ class ICSChecker:
                 out.append(Verdict(True, None, float("-inf"), K))
         return out
 
-    def _check_compiled(self, s: np.ndarray, world: WorldModel, hint) -> Verdict | None:
-        """The compiled engine (:mod:`safety._kernel`); None when the world cannot be packed."""
+    def _check_compiled(self, s: np.ndarray, world: WorldModel, hint, latest: bool = False):
+        """The compiled engine (:mod:`safety._kernel`); None when the world cannot be packed.
+        With ``latest``: the latest first-failure time over E(s) (``inf`` if certified) instead of a Verdict."""
         from ._kernel import check_kernel
         fam, robot = self.maneuvers, self.robot
         h = None if hint is None else fam.validate(hint)
@@ -289,9 +290,11 @@ class ICSChecker:
         B = world._cache[("grid", dt, self.substeps)][2]
         vmax = -1.0 if robot.v_max is None else robot.v_max
         idx, clr, n = check_kernel(s, a, dt, vmax, robot.radius, self.substeps, self.margin, fam._units,  # type: ignore[attr-defined]
-                                   order, B, frame.w, frame.R, ws is not None, wsa, *kd)
+                                   order, B, frame.w, frame.R, ws is not None, wsa, *kd, latest)
         if idx == -2:  # pragma: no cover - the period bound above is generous
             return None
+        if latest:
+            return float(clr)
         if idx < 0:
             return Verdict(True, None, float("-inf"), int(n))
         j, k = int(order[idx, 0]), int(order[idx, 1])
@@ -394,7 +397,7 @@ class ICSChecker:
                         sub = ManeuverPlan(plan.ids[idx], plan.starts[p: p + 2, idx], plan.controls[p: p + 1, idx],
                                            np.ones(len(idx), int), plan.admitted[idx], plan.starts[p + 1, idx, :2])
                         bad = (self._walls(sub, np.arange(len(idx)), world) <= self.margin) & (n > p)
-                        t_fail = np.where(bad & np.isinf(t_fail), p * dt, t_fail)
+                        t_fail = np.where(bad, np.minimum(t_fail, p * dt), t_fail)
             elif world.workspace is not None:
                 bad = self._walls(plan, idx, world) <= self.margin
                 t_fail = np.where(bad, 0.0, t_fail)
@@ -419,9 +422,16 @@ class ICSChecker:
                              one.admitted, one.starts[1, :, :2].copy())
         t_tr = self.failure_times(first, world, rest=False)
         states1 = np.array([robot.step(state, u) for u in controls])
-        rows = integrate(robot, np.repeat(states1, len(ids), axis=0), np.tile(u_sw, (C, 1)), np.tile(ids[:, 1], C))
-        ok = rows.admitted | np.tile(ids[:, 1] == 0, C)
-        late = np.where(ok, self.failure_times(rows, world.shifted(robot.dt)), -np.inf).reshape(C, -1).max(axis=1)
+        w1 = world.shifted(robot.dt)
+        late = None
+        if self.compiled:
+            got = [self._check_compiled(st, w1, None, latest=True) for st in states1]
+            if all(g is not None for g in got):
+                late = np.array(got, float)
+        if late is None:
+            rows = integrate(robot, np.repeat(states1, len(ids), axis=0), np.tile(u_sw, (C, 1)), np.tile(ids[:, 1], C))
+            ok = rows.admitted | np.tile(ids[:, 1] == 0, C)
+            late = np.where(ok, self.failure_times(rows, w1), -np.inf).reshape(C, -1).max(axis=1)
         score = np.where(np.isinf(t_tr), robot.dt + late, t_tr)
         clr = self.transitions_clearance(state, controls, world)
         return int(np.lexsort((np.arange(C), -clr, -score))[0])

@@ -76,3 +76,15 @@ def test_batched_checks_equal_the_reference(robot, world, data):
         assert v.is_ics == ref.check(s, world).is_ics
         if not v.is_ics:
             assert ref.maneuver_clearance(s, v.witness, world) > ref.margin
+
+
+@settings(max_examples=80)
+@given(sst.robots(), sst.worlds(max_obstacles=4, max_speed=8.0), st.data())
+def test_latest_failure_times_agree_between_engines(robot, world, data):
+    """The best-effort rule (latest first collision over E(s')) is the same compiled or not."""
+    fam = S.BrakingManeuvers(data.draw(st.integers(1, 8)), data.draw(st.integers(0, 4)))
+    s = data.draw(sst.states(robot, world))
+    controls = np.array([data.draw(sst.controls(robot)) for _ in range(3)])
+    a = S.ICSChecker(robot, fam, compiled=True).latest_collision(s, controls, world)
+    b = S.ICSChecker(robot, fam, compiled=False).latest_collision(s, controls, world)
+    assert a == b
