@@ -268,7 +268,25 @@ class SampledPrediction(Prediction):
         keep = self.times > dt
         times = np.concatenate([[0.0], self.times[keep] - dt])
         pos = np.concatenate([self.positions(np.array([dt])), self.samples[keep]])
-        return SampledPrediction(times, pos, self.radius, self.tail_velocity)
+        return SampledPrediction._trusted(times, pos, self.radius, self.tail_velocity)
+
+    @classmethod
+    def _trusted(cls, times: np.ndarray, samples: np.ndarray, radius: float, tail: np.ndarray) -> "SampledPrediction":
+        """Build from data derived from an already validated prediction (no re-validation: hot path).
+        ``shifted`` keeps times strictly increasing from 0 and every number finite."""
+        new = object.__new__(cls)
+        times.setflags(write=False)
+        samples.setflags(write=False)
+        object.__setattr__(new, "times", times)
+        object.__setattr__(new, "samples", samples)
+        object.__setattr__(new, "radius", radius)
+        object.__setattr__(new, "tail_velocity", tail)
+        w = float(math.hypot(tail[0], tail[1]))
+        if times.shape[0] > 1:
+            seg = np.diff(samples, axis=0)
+            w = max(w, float((np.hypot(seg[:, 0], seg[:, 1]) / np.diff(times)).max()))
+        object.__setattr__(new, "_w", w)
+        return new
 
     def to_dict(self) -> dict:
         return {"kind": "sampled", "times": self.times.tolist(), "positions": self.samples.tolist(),
