@@ -149,6 +149,14 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, w, R, has_
                 last = speed <= a * dt
             else:
                 break
+            # the period's end state, exactly as zoh_step (rest snap; the last brake lands at rest)
+            npx = px + vx * dt + 0.5 * ux * dt * dt
+            npy = py + vy * dt + 0.5 * uy * dt * dt
+            nvx = vx + ux * dt
+            nvy = vy + uy * dt
+            if math.hypot(nvx, nvy) <= REST_SNAP * (math.hypot(vx, vy) + math.hypot(ux, uy) * dt) or last:
+                nvx = 0.0
+                nvy = 0.0
             # samples inside the period, then its end
             for sub in range(1, m + 1):
                 if sub < m:
@@ -157,14 +165,8 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, w, R, has_
                     qy = py + vy * tau + 0.5 * uy * (tau * tau)
                     sp = math.hypot(vx + ux * tau, vy + uy * tau)
                 else:
-                    qx = px + vx * dt + 0.5 * ux * dt * dt
-                    qy = py + vy * dt + 0.5 * uy * dt * dt
-                    nvx = vx + ux * dt
-                    nvy = vy + uy * dt
-                    scale = math.hypot(vx, vy) + math.hypot(ux, uy) * dt
-                    if math.hypot(nvx, nvy) <= REST_SNAP * scale or last:
-                        nvx = 0.0
-                        nvy = 0.0
+                    qx = npx
+                    qy = npy
                     sp = math.hypot(nvx, nvy)
                 g += 1
                 if g >= G:
@@ -185,12 +187,10 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, w, R, has_
                 break
             # walls: extremes of this period (end points and the parabola's vertex)
             if has_ws:
-                ex = px + vx * dt + 0.5 * ux * dt * dt
-                ey = py + vy * dt + 0.5 * uy * dt * dt
-                xlo = min(xlo, ex)
-                xhi = max(xhi, ex)
-                ylo = min(ylo, ey)
-                yhi = max(yhi, ey)
+                xlo = min(xlo, npx)
+                xhi = max(xhi, npx)
+                ylo = min(ylo, npy)
+                yhi = max(yhi, npy)
                 if ux != 0.0:
                     tv = -vx / ux
                     if 0.0 < tv < dt:
@@ -210,15 +210,6 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, w, R, has_
                     ok = False
                     fail_t = period * dt
                     break
-            # advance the state exactly as zoh_step
-            npx = px + vx * dt + 0.5 * ux * dt * dt
-            npy = py + vy * dt + 0.5 * uy * dt * dt
-            nvx = vx + ux * dt
-            nvy = vy + uy * dt
-            scale = math.hypot(vx, vy) + math.hypot(ux, uy) * dt
-            if math.hypot(nvx, nvy) <= REST_SNAP * scale or last:
-                nvx = 0.0
-                nvy = 0.0
             px, py, vx, vy = npx, npy, nvx, nvy
             period += 1
         if ok and has_ws and period == 0:

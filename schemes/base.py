@@ -103,6 +103,12 @@ class Scheme(ABC):
                 c = c[np.argsort(np.hypot(*v1.T))[:1]]
         return c
 
+    def ordered(self, state: np.ndarray, goal: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
+        """The candidates (plus ``extra`` controls), best objective first (stable order on ties)."""
+        c = self.candidates(state) if extra is None else np.vstack([self.candidates(state), extra])
+        cost = objective(self.robot, state, c, preferred_velocity(self.robot, state, goal, self.speed))
+        return c[np.argsort(cost, kind="stable")]
+
     @abstractmethod
     def decide(self, state: object, goal: object, world: WorldModel) -> Decision:
         """Choose the control for the next period."""

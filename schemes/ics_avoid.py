@@ -25,7 +25,7 @@ import numpy as np
 from safety import BrakingManeuvers, ICSChecker, PointMass, WorldModel
 from safety.checker import DEFAULT_MARGIN
 
-from .base import Decision, Scheme, objective, preferred_velocity
+from .base import Decision, Scheme
 
 __all__ = ["ICSAvoid"]
 
@@ -46,19 +46,14 @@ class ICSAvoid(Scheme):
         s, g = self._inputs(state, goal, world)
         robot, checker = self.robot, self.checker
         kernel = checker.kernel(s)
-        sampled = self.candidates(s)
-        cands = np.vstack([sampled, kernel])
-        is_kernel = np.r_[np.zeros(len(sampled), bool), np.ones(len(kernel), bool)]
-        order = np.argsort(objective(robot, s, cands, preferred_velocity(robot, s, g, self.speed)), kind="stable")
+        cands = self.ordered(s, g, kernel)
         tc = checker.transitions_clearance(s, cands, world)
         v1 = s[2:][None, :] + cands * robot.dt
         speed_ok = np.hypot(*v1.T) <= (np.inf if robot.v_max is None else robot.v_max * (1 + 1e-9))
         valid = (tc > checker.margin) & speed_ok
         w1 = world.shifted(robot.dt)
         evaluated = 0
-        for i in order:
-            if not valid[i]:
-                continue
+        for i in np.nonzero(valid)[0]:
             evaluated += 1
             verdict = checker.check(robot.step(s, cands[i]), w1, hint=self._hint)
             if not verdict.is_ics:
@@ -66,7 +61,8 @@ class ICSAvoid(Scheme):
                 return Decision(cands[i].copy(), True, len(cands), evaluated, min(float(tc[i]), verdict.clearance),
                                 verdict.witness)
         # best effort: the kernel control whose first predicted collision comes latest
-        pool = np.nonzero(is_kernel)[0]
-        k = checker.latest_collision(s, cands[pool], world)
+        k = checker.latest_collision(s, kernel, world)
         self._hint = None
-        return Decision(cands[pool[k]].copy(), False, len(cands), evaluated + len(pool), float(tc[pool[k]]))
+        u = kernel[k].copy()
+        return Decision(u, False, len(cands), evaluated + len(kernel),
+                        float(checker.transitions_clearance(s, u[None, :], world)[0]))

@@ -27,7 +27,7 @@ from safety import PointMass, WorldModel
 from safety import _validate as V
 from safety.checker import DEFAULT_MARGIN
 
-from .base import Decision, Scheme, objective, preferred_velocity
+from .base import Decision, Scheme
 
 __all__ = ["NLVO"]
 
@@ -85,10 +85,7 @@ class NLVO(Scheme):
 
     def decide(self, state: object, goal: object, world: WorldModel) -> Decision:
         s, g = self._inputs(state, goal, world)
-        cands = self.candidates(s)
-        order = np.argsort(objective(self.robot, s, cands, preferred_velocity(self.robot, s, g, self.speed)),
-                           kind="stable")
-        cands = cands[order]
+        cands = self.ordered(s, g)
         clr, late = self._check(s, s[2:][None, :] + cands * self.robot.dt, world)
         ok = np.nonzero(clr > self.margin)[0]
         if len(ok):

@@ -20,7 +20,7 @@ import numpy as np
 from safety import BrakingManeuvers, ICSChecker, PointMass, WorldModel
 from safety.maneuvers import integrate
 
-from .base import Decision, Scheme, objective, preferred_velocity
+from .base import Decision, Scheme
 
 __all__ = ["TVDW"]
 
@@ -34,10 +34,7 @@ class TVDW(Scheme):
 
     def decide(self, state: object, goal: object, world: WorldModel) -> Decision:
         s, g = self._inputs(state, goal, world)
-        cands = self.candidates(s)
-        order = np.argsort(objective(self.robot, s, cands, preferred_velocity(self.robot, s, g, self.speed)),
-                           kind="stable")
-        cands = cands[order]
+        cands = self.ordered(s, g)
         plan = integrate(self.robot, s, cands, np.ones(len(cands), dtype=int))
         clr = self.checker.plan_clearances(plan, world, rest=False)
         ok = np.nonzero(clr > self.checker.margin)[0]
