@@ -4,7 +4,9 @@
   states (23 obstacles near the robot, SPEC §9 robot), with the ratio, the
   agreement of the verdicts and the share of states in ICS_E;
 * the decision time of each scheme on states taken from a real benchmark run
-  (t_F = 5 s), median and p99.
+  (t_F = 5 s), median and p99;
+* the safety filter's latency on such states, for a nominal that is admissible
+  and for one that must be corrected.
 
 Timings are ``time.perf_counter`` around each call; medians over many states.
 Prints a table and writes ``perf.json`` (``--out``).
@@ -87,6 +89,39 @@ def decision_figures(config: BenchmarkConfig, seed: int, t_f: float, steps: int,
     return out
 
 
+def filter_figures(config: BenchmarkConfig, seed: int, t_f: float, steps: int) -> dict:
+    """Safety-filter latency on states of a real ICS-AVOID run, with two nominal controllers:
+    a goal seeker (mostly admissible) and one aiming at the nearest obstacle (often corrected)."""
+    sc = make_scenario(config, seed)
+    robot = config.robot()
+    driver = make_scheme("ICS-AVOID", config, t_f)
+    filt = S.SafetyFilter(S.ICSChecker(robot))
+    s, gi = sc.start.copy(), 0
+    kept, corrected, in_ics = [], [], 0
+    filt.filter(s, np.zeros(2), world_model(sc.truth(0.0), t_f))     # build the convex program once
+    filt._program()
+    for k in range(steps):
+        model = world_model(sc.truth(k * robot.dt), t_f)
+        goal = sc.goals[gi]
+        c = np.array([o.position(0.0) for o in model.obstacles])
+        near = c[np.argmin(np.hypot(*(c - s[:2]).T))] - s[:2]
+        for nominal in (robot.a_max * (goal - s[:2]) / max(np.hypot(*(goal - s[:2])), 1e-9),
+                        robot.a_max * near / max(np.hypot(*near), 1e-9)):
+            t0 = time.perf_counter()
+            res = filt.filter(s, nominal, model)
+            dt = time.perf_counter() - t0
+            if res.certificate is None:
+                in_ics += 1
+            else:
+                (corrected if res.modified else kept).append(dt)
+        s = robot.step(s, driver.decide(s, goal, model).control)
+        if np.hypot(*(s[:2] - goal)) <= config.goal_tolerance:
+            gi += 1
+    f = lambda xs: {"calls": len(xs), "ms_median": 1e3 * float(np.median(xs)) if xs else None,
+                    "ms_p99": 1e3 * float(np.percentile(xs, 99)) if xs else None}
+    return {"nominal_admissible": f(kept), "corrected": f(corrected), "in_ics_e": in_ics}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.perf", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -108,6 +143,7 @@ def main(argv=None) -> int:
     bw = world_model(sc.truth(30.0), 5.0)
     res["benchmark_tf5"] = ics_check_figures(cfg, bw, _states_near(bw, a.states, rng, robot.v_max), a.reference_states)
     res["decisions_tf5"] = decision_figures(cfg, a.seed, 5.0, a.steps, ("TVDW", "NLVO", "ICS-AVOID"))
+    res["filter_tf5"] = filter_figures(cfg, a.seed, 5.0, a.steps // 2)
     print("| ICS check | fast median (us) | fast p99 (us) | reference median (us) | speed-up | verdicts agree | ICS_E share |")
     print("|---|---|---|---|---|---|---|")
     for k in ("linear_23", "benchmark_tf5"):
@@ -119,6 +155,14 @@ def main(argv=None) -> int:
     print("|---|---|---|")
     for k, r in res["decisions_tf5"].items():
         print(f"| {k} | {r['ms_median']:.2f} | {r['ms_p99']:.2f} |")
+    print()
+    print("| safety filter (t_F = 5 s) | calls | median (ms) | p99 (ms) |")
+    print("|---|---|---|---|")
+    for k in ("nominal_admissible", "corrected"):
+        r = res["filter_tf5"][k]
+        if r["calls"]:
+            print(f"| {k} | {r['calls']} | {r['ms_median']:.2f} | {r['ms_p99']:.2f} |")
+    print(f"(state in ICS_E, best effort: {res['filter_tf5']['in_ics_e']} calls)")
     write_atomic(a.out / "perf.json", json.dumps(res, indent=1))
     print(f"\nwritten: {a.out / 'perf.json'}")
     return 0

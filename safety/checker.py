@@ -339,21 +339,6 @@ class ICSChecker:
         frame = self._frame(world, int(plan.n_periods.max()) if n else 0)
         return self._clearances(plan, np.arange(n), world, frame, rest=rest)
 
-    def screen(self, states: np.ndarray, world: WorldModel, maneuvers: list[tuple[int, int]]) -> np.ndarray:
-        """``c(e)`` of each maneuver in ``maneuvers`` from each of ``states`` (C, 4), at once:
-        shape (C, len(maneuvers)), ``-inf`` where a maneuver is not in E(s). No validation (hot path)."""
-        from .maneuvers import integrate
-        C, K = states.shape[0], len(maneuvers)
-        if C == 0 or K == 0:
-            return np.full((C, K), -np.inf)
-        ids = np.array([self.maneuvers.validate(m) for m in maneuvers], dtype=int)
-        u = self.robot.a_max * self.maneuvers._units[ids[:, 0]]  # type: ignore[attr-defined]
-        rows = np.repeat(states, K, axis=0)
-        plan = integrate(self.robot, rows, np.tile(u, (C, 1)), np.tile(ids[:, 1], C))
-        plan.admitted[np.tile(ids[:, 1] == 0, C)] = True
-        clr = self.plan_clearances(plan, world)
-        return np.where(plan.admitted, clr, -np.inf).reshape(C, K)
-
     def failure_times(self, plan: ManeuverPlan, world: WorldModel, rest: bool = True, chunk: int = 256) -> np.ndarray:
         """For each row of ``plan``, the earliest model time at which its certified bound fails
         (``<= margin``): the start of the first failing sample interval or wall period, or the stop
@@ -435,15 +420,6 @@ class ICSChecker:
         score = np.where(np.isinf(t_tr), robot.dt + late, t_tr)
         clr = self.transitions_clearance(state, controls, world)
         return int(np.lexsort((np.arange(C), -clr, -score))[0])
-
-    def best_clearance(self, state: object, world: WorldModel) -> float:
-        """``max`` over E(s) of ``c(e)`` (all maneuvers, no early exit): how close ``s`` is to leaving ICS_E."""
-        s = self.robot.state(state)
-        _check_world(world)
-        plan = self.maneuvers.plan(self.robot, s)
-        idx = np.nonzero(plan.admitted)[0]
-        frame = self._frame(world, int(plan.n_periods.max()))
-        return float(self._clearances(plan, idx, world, frame).max())
 
     def kernel(self, state: object) -> np.ndarray:
         """``Kernel(s)``: first controls of all maneuvers in E(s), shape (n, 2) (SPEC §6)."""
