@@ -21,6 +21,7 @@ import numpy as np
 
 from .checker import ICSChecker
 from .errors import InvalidInputError
+from .maneuvers import integrate
 from .robot import PointMass, zoh_step
 from .world import WorldModel
 
@@ -159,34 +160,37 @@ def build_certificate(checker: ICSChecker, s: np.ndarray, u: np.ndarray, witness
     h = dt / m
     p1, v1 = zoh_step(s[None, :2], s[None, 2:], u[None, :], dt)
     s1 = np.concatenate([p1[0], v1[0]])
-    plan = fam.plan(robot, s1)
-    i = fam.index(witness)
-    n = int(plan.n_periods[i])
-    starts = np.vstack([s[None, :], plan.starts[:n, i]])          # (n+1, 4) period starts
-    ctrls = np.vstack([u[None, :], plan.controls[:n, i]])          # (n+1, 2)
-    end = plan.starts[n, i]
+    j, k = fam.validate(witness)
+    plan = integrate(robot, s1, robot.a_max * fam._units[[j]], np.array([k]))  # type: ignore[attr-defined]
+    n = int(plan.n_periods[0])
+    starts = np.vstack([s[None, :], plan.starts[:n, 0]])          # (n+1, 4) period starts
+    ctrls = np.vstack([u[None, :], plan.controls[:n, 0]])          # (n+1, 2)
+    end = plan.starts[n, 0]
     tau = np.arange(m) * h
     pos = starts[:, None, :2] + starts[:, None, 2:] * tau[None, :, None] + 0.5 * ctrls[:, None, :] * (tau * tau)[None, :, None]
     vel = starts[:, None, 2:] + ctrls[:, None, :] * tau[None, :, None]
     pos = np.vstack([pos.reshape(-1, 2), end[None, :2]])
     vel = np.vstack([vel.reshape(-1, 2), end[None, 2:]])
     P = n + 1
-    times = np.append((np.arange(P)[:, None] * dt + tau[None, :]).ravel(), P * dt)
+    frame = checker._frame(world, P)          # obstacle positions on this very grid (cached per model)
+    times = frame.times
     speed = np.hypot(vel[:, 0], vel[:, 1])
     lspeed = np.maximum(speed[:-1], speed[1:])
     obs = world.obstacles
     N = len(obs)
-    dist = np.zeros((N, len(times)))
-    rest = np.zeros(N)
-    w = np.array([o.speed_bound for o in obs], float)
+    w = frame.w
     clearance = np.inf
-    for k, o in enumerate(obs):
-        b = o.positions(times)
-        dist[k] = np.hypot(pos[:, 0] - b[:, 0], pos[:, 1] - b[:, 1])
-        R = robot.radius + o.radius
-        rest[k] = float(o.trace_distances(end[None, :2], np.array([times[-1]]))[0])
-        bound = 0.5 * (dist[k, :-1] + dist[k, 1:] - (lspeed + w[k]) * h) - R
-        clearance = min(clearance, float(bound.min()), rest[k] - R)
+    if N:
+        B = frame.obs_pos
+        dist = np.hypot(pos[None, :, 0] - B[..., 0], pos[None, :, 1] - B[..., 1])              # (N, G)
+        bound = 0.5 * (dist[:, :-1] + dist[:, 1:] - (lspeed[None, :] + w[:, None]) * h) - frame.R[:, None]
+        if frame.pack is not None:   # exact distances (no lower-bound shortcut: enough = inf)
+            rest = frame.pack.rest_distances(end[None, :2], np.array([times[-1]]), np.full(N, np.inf))[0]
+        else:
+            rest = np.array([float(o.trace_distances(end[None, :2], np.array([times[-1]]))[0]) for o in obs])
+        clearance = min(float(bound.min()), float((rest - frame.R).min()))
+    else:
+        dist, rest = np.zeros((0, len(times))), np.zeros(0)
     walls = float(checker._walls(_path_plan(starts, ctrls, end), np.array([0]), world)[0])
     clearance = min(clearance, walls)
     return Certificate(robot=robot, directions=fam.directions, swerve_steps=fam.swerve_steps, substeps=m,

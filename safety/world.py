@@ -430,8 +430,47 @@ class WorldModel:
         return cls([prediction_from_dict(o) for o in d["obstacles"]], None if ws is None else Workspace(**ws))
 
     def digest(self) -> str:
-        """SHA-256 of the canonical JSON of :meth:`to_dict`: binds a certificate to this model."""
+        """SHA-256 of a canonical binary form of :meth:`to_dict` (keys sorted, every number as
+        little-endian float64): binds a certificate to this model. Equal models (also after a
+        JSON round trip, which is exact) have equal digests."""
         if not self._digest:
-            text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
-            self._digest.append(hashlib.sha256(text.encode()).hexdigest())
+            h = hashlib.sha256()
+
+            def feed(x) -> None:
+                if isinstance(x, dict):
+                    h.update(b"{")
+                    for k in sorted(x):
+                        h.update(k.encode() + b":")
+                        feed(x[k])
+                    h.update(b"}")
+                elif isinstance(x, str):
+                    h.update(b"s" + x.encode() + b";")
+                elif x is None:
+                    h.update(b"n;")
+                elif isinstance(x, (list, tuple)) and any(isinstance(e, dict) for e in x):
+                    h.update(b"[" + str(len(x)).encode())
+                    for e in x:
+                        feed(e)
+                    h.update(b"]")
+                elif isinstance(x, (list, tuple, np.ndarray)):
+                    a = np.asarray(x, dtype="<f8")
+                    h.update(b"a" + str(a.shape).encode() + a.tobytes())
+                else:
+                    h.update(b"f" + np.float64(x).astype("<f8").tobytes())
+
+            feed({"obstacles": [_raw(o) for o in self.obstacles],
+                  "workspace": None if self.workspace is None else self.workspace.to_dict()})
+            self._digest.append(h.hexdigest())
         return self._digest[0]
+
+
+def _raw(o: Prediction) -> dict:
+    """A prediction's defining data, arrays kept as arrays (for :meth:`WorldModel.digest`)."""
+    if isinstance(o, LinearPrediction):
+        return {"kind": "linear", "position": o.position0, "velocity": o.velocity, "radius": o.radius}
+    if isinstance(o, SampledPrediction):
+        return {"kind": "sampled", "times": o.times, "positions": o.samples, "radius": o.radius,
+                "tail_velocity": o.tail_velocity}
+    if isinstance(o, PeriodicPrediction):
+        return {"kind": "periodic", "vertices": o.vertices, "speed": o.speed, "radius": o.radius, "phase": o.phase}
+    return o.to_dict()

@@ -121,3 +121,18 @@ def test_periodic_prediction_goes_round_at_constant_speed():
 def test_world_model_round_trips_through_dict(world):
     again = S.WorldModel.from_dict(world.to_dict())
     assert again.to_dict() == world.to_dict() and again.digest() == world.digest()
+
+
+def test_public_surfaces_are_declared():
+    import proofs
+    import schemes
+    from safety import strategies
+    for mod in (S, proofs, schemes, strategies):
+        assert mod.__all__ and all(hasattr(mod, name) for name in mod.__all__), mod.__name__
+    # the math core imports no plotting, CLI or executor code
+    import sys
+    import subprocess
+    code = ("import sys, safety, proofs, schemes; bad = [m for m in ('matplotlib', 'argparse', 'concurrent.futures', "
+            "'benchmarks') if m in sys.modules]; print(bad)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "[]", out
