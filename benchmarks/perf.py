@@ -43,12 +43,17 @@ def _states_near(world: S.WorldModel, n: int, rng, v_max: float) -> list[np.ndar
 def ics_check_figures(config: BenchmarkConfig, world: S.WorldModel, states, ref_states: int) -> dict:
     robot = config.robot()
     fast, ref = S.ICSChecker(robot), ReferenceChecker(robot)
-    tf, tr, agree, ics = [], [], 0, 0
+    vec = S.ICSChecker(robot, compiled=False)          # the vectorised numpy engine, as a baseline
+    fast.check(states[0], world)                         # compile (or load the cached machine code)
+    tf, tv, tr, agree, ics = [], [], [], 0, 0
     for s in states:
         t0 = time.perf_counter()
         v = fast.check(s, world)
         tf.append(time.perf_counter() - t0)
         ics += v.is_ics
+        t0 = time.perf_counter()
+        vec.check(s, world)
+        tv.append(time.perf_counter() - t0)
     for s in states[:ref_states]:
         v = fast.check(s, world)
         t0 = time.perf_counter()
@@ -59,7 +64,8 @@ def ics_check_figures(config: BenchmarkConfig, world: S.WorldModel, states, ref_
     return {"states": len(states), "fast_us_median": 1e6 * float(np.median(tf)), "fast_us_p99": 1e6 * float(np.percentile(tf, 99)),
             "reference_states": ref_states, "reference_us_median": 1e6 * float(np.median(tr)),
             "fast_us_median_same_states": 1e6 * float(fast_same), "speedup_median": float(np.median(tr) / fast_same),
-            "verdicts_agree": agree, "ics_share": ics / len(states)}
+            "verdicts_agree": agree, "ics_share": ics / len(states),
+            "numpy_us_median": 1e6 * float(np.median(tv)), "compiled_over_numpy": float(np.median(tv) / np.median(tf))}
 
 
 def decision_figures(config: BenchmarkConfig, seed: int, t_f: float, steps: int, schemes) -> dict:
@@ -144,12 +150,14 @@ def main(argv=None) -> int:
     res["benchmark_tf5"] = ics_check_figures(cfg, bw, _states_near(bw, a.states, rng, robot.v_max), a.reference_states)
     res["decisions_tf5"] = decision_figures(cfg, a.seed, 5.0, a.steps, ("TVDW", "NLVO", "ICS-AVOID"))
     res["filter_tf5"] = filter_figures(cfg, a.seed, 5.0, a.steps // 2)
-    print("| ICS check | fast median (us) | fast p99 (us) | reference median (us) | speed-up | verdicts agree | ICS_E share |")
-    print("|---|---|---|---|---|---|---|")
+    print("| ICS check | fast median (us) | fast p99 (us) | numpy engine median (us) | reference median (us) "
+          "| fast / reference | verdicts agree | ICS_E share |")
+    print("|---|---|---|---|---|---|---|---|")
     for k in ("linear_23", "benchmark_tf5"):
         r = res[k]
-        print(f"| {k} | {r['fast_us_median']:.0f} | {r['fast_us_p99']:.0f} | {r['reference_us_median']:.0f} | "
-              f"{r['speedup_median']:.1f}x | {r['verdicts_agree']}/{r['reference_states']} | {r['ics_share']:.1%} |")
+        print(f"| {k} | {r['fast_us_median']:.0f} | {r['fast_us_p99']:.0f} | {r['numpy_us_median']:.0f} | "
+              f"{r['reference_us_median']:.0f} | {r['speedup_median']:.1f}x | {r['verdicts_agree']}/{r['reference_states']} "
+              f"| {r['ics_share']:.1%} |")
     print()
     print("| decision (t_F = 5 s, states of a real run) | median (ms) | p99 (ms) |")
     print("|---|---|---|")
