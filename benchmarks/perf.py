@@ -46,11 +46,12 @@ def ics_check_figures(config: BenchmarkConfig, world: S.WorldModel, states, ref_
     vec = S.ICSChecker(robot, compiled=False)          # the vectorised numpy engine, as a baseline
     fast.check(states[0], world)                         # compile (or load the cached machine code)
     tf, tv, tr, agree, ics = [], [], [], 0, 0
-    for s in states:
+    for s in states:                 # each engine in its own loop (interleaving them pollutes caches)
         t0 = time.perf_counter()
         v = fast.check(s, world)
         tf.append(time.perf_counter() - t0)
         ics += v.is_ics
+    for s in states:
         t0 = time.perf_counter()
         vec.check(s, world)
         tv.append(time.perf_counter() - t0)
