@@ -69,6 +69,18 @@ def ics_check_figures(config: BenchmarkConfig, world: S.WorldModel, states, ref_
             "numpy_us_median": 1e6 * float(np.median(tv)), "compiled_over_numpy": float(np.median(tv) / np.median(tf))}
 
 
+def scaling_figures(seed: int, steps: int) -> dict:
+    """ICS-AVOID decision time vs the number of obstacles (t_F = 5 s) and vs t_F (23 obstacles)."""
+    out = {"obstacles": {}, "t_f": {}}
+    for n in (5, 23, 50, 100, 200):
+        cfg = BenchmarkConfig(obstacles=n)
+        out["obstacles"][n] = decision_figures(cfg, seed, 5.0, steps, ("ICS-AVOID",))["ICS-AVOID"]
+    for t_f in (1.0, 3.0, 5.0, 10.0, float("inf")):
+        key = "inf" if t_f == float("inf") else t_f
+        out["t_f"][key] = decision_figures(BenchmarkConfig(), seed, t_f, steps, ("ICS-AVOID",))["ICS-AVOID"]
+    return out
+
+
 def decision_figures(config: BenchmarkConfig, seed: int, t_f: float, steps: int, schemes) -> dict:
     """States from a real ICS-AVOID run; every scheme decides on the same (state, goal, model)."""
     sc = make_scenario(config, seed)
@@ -137,6 +149,8 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=600, help="decision samples from one benchmark run")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("results"))
+    p.add_argument("--scaling-steps", type=int, default=150,
+                   help="decisions per point of the obstacle-count and t_F sweeps (0: skip them)")
     a = p.parse_args(argv)
     cfg = BenchmarkConfig()
     rng = np.random.default_rng(a.seed)
@@ -151,6 +165,8 @@ def main(argv=None) -> int:
     res["benchmark_tf5"] = ics_check_figures(cfg, bw, _states_near(bw, a.states, rng, robot.v_max), a.reference_states)
     res["decisions_tf5"] = decision_figures(cfg, a.seed, 5.0, a.steps, ("TVDW", "NLVO", "ICS-AVOID"))
     res["filter_tf5"] = filter_figures(cfg, a.seed, 5.0, a.steps // 2)
+    if a.scaling_steps > 0:
+        res["scaling"] = scaling_figures(a.seed, a.scaling_steps)
     print("| ICS check | fast median (us) | fast p99 (us) | numpy engine median (us) | reference median (us) "
           "| fast / reference | verdicts agree | ICS_E share |")
     print("|---|---|---|---|---|---|---|---|")
@@ -172,6 +188,13 @@ def main(argv=None) -> int:
         if r["calls"]:
             print(f"| {k} | {r['calls']} | {r['ms_median']:.2f} | {r['ms_p99']:.2f} |")
     print(f"(state in ICS_E, best effort: {res['filter_tf5']['in_ics_e']} calls)")
+    if "scaling" in res:
+        print()
+        print("| ICS-AVOID decision vs | value | median (ms) | p99 (ms) |")
+        print("|---|---|---|---|")
+        for axis in ("obstacles", "t_f"):
+            for k, r in res["scaling"][axis].items():
+                print(f"| {axis} | {k} | {r['ms_median']:.2f} | {r['ms_p99']:.2f} |")
     write_atomic(a.out / "perf.json", json.dumps(res, indent=1))
     print(f"\nwritten: {a.out / 'perf.json'}")
     return 0
