@@ -81,16 +81,26 @@ def test_trace_distance_is_exact(pred, point, t0):
         gap = 6.0 * 2.5e-4
         f = lambda t: float(np.hypot(*(pred.position(t) - p)))
         vel = pred.velocity if isinstance(pred, S.LinearPrediction) else pred.tail_velocity
-        span = 10.0 * (f(t_lin) + 1.0) / max(float(np.hypot(*vel)), 1e-300)  # past the closest approach
-        res = minimize_scalar(f, bounds=(t_lin, t_lin + span), method="bounded",
-                              options={"xatol": 1e-12 * span, "maxiter": 2000})
-        truth = min(truth, res.fun, f(t_lin))
+        speed = float(np.hypot(*vel))
+        span = 10.0 * (f(t_lin) + 1.0) / max(speed, 1e-300)  # past the closest approach
+        if speed == 0.0:
+            truth = min(truth, f(t_lin))       # at rest from t_lin on
+        elif span < 1e300:
+            res = minimize_scalar(f, bounds=(t_lin, t_lin + span), method="bounded",
+                                  options={"xatol": 1e-12 * span, "maxiter": 2000})
+            truth = min(truth, res.fun, f(t_lin))
+        else:
+            # so slow that the closest approach lies beyond any representable time: the trace is
+            # still the whole ray, whose distance is plain geometry (direction vel / |vel|)
+            o, dirn = pred.position(t_lin), np.asarray(vel) / speed
+            q = p - o
+            truth = min(truth, float(np.hypot(*(q - max(0.0, float(q @ dirn)) * dirn))))
         gap = max(gap, 1e-6)
     assert d <= truth + 1e-9
     assert truth <= d + gap
 
 
-@pytest.mark.parametrize("speed", [2.585740550142861e-217, 4.6080473e-148, 1e-300])
+@pytest.mark.parametrize("speed", [2.585740550142861e-217, 4.6080473e-148, 1e-300, 1.283391229504907e-309])
 def test_trace_of_a_very_slow_obstacle_is_still_the_whole_ray(speed):
     """|v|^2 underflows to 0 here, yet the obstacle does reach (1, 0) eventually: distance 0, not 1.
     (Found by Hypothesis in CI; the reference and the fast engine both handle it.)"""
