@@ -25,10 +25,15 @@ __all__ = ["min_distance"]
 def _piece_min(A: np.ndarray, B: np.ndarray, C: np.ndarray, T: float) -> tuple[float, float]:
     coeffs = [2.0 * (C @ C), 3.0 * (B @ C), 2.0 * (A @ C) + B @ B, A @ B]
     cand = [0.0, T]
-    nz = next((i for i, c in enumerate(coeffs) if abs(c) > 1e-300), None)
-    if nz is not None and nz < 3:
-        roots = np.roots(coeffs[nz:])
-        cand += [float(r.real) for r in roots if abs(r.imag) <= 1e-9 * max(1.0, abs(r.real)) and 0.0 < r.real < T]
+    # in x = tau / T on [0, 1]; leading terms negligible against the rest only add roots far outside
+    scaled = [c * T ** (3 - i) for i, c in enumerate(coeffs)]
+    big = max(abs(c) for c in scaled)
+    if big > 0.0:
+        nz = next(i for i, c in enumerate(scaled) if abs(c) > 1e-13 * big)
+        if nz < 3:
+            roots = np.roots(scaled[nz:]) * T
+            # extra candidates never hurt (each is a true distance at some tau), so be generous
+            cand += [float(r.real) for r in roots if abs(r.imag) <= 1e-3 * T and 0.0 < r.real < T]
     best = (np.inf, 0.0)
     for tau in cand:
         rel = A + B * tau + C * tau * tau
@@ -49,14 +54,15 @@ def min_distance(p0: np.ndarray, v0: np.ndarray, u: np.ndarray, prediction: Pred
     for ta, tb in zip(cuts[:-1], cuts[1:]):
         if tb <= ta:
             continue
-        tm = 0.5 * (ta + tb)
-        ba, bm = prediction.positions(np.array([ta, tm]))
-        w = (bm - ba) / (tm - ta)
+        ba, bb = prediction.positions(np.array([ta, tb]))
+        w = (bb - ba) / (tb - ta)            # the motion is linear on the piece
+        if not np.all(np.isfinite(w)):       # a piece too short for its velocity to be computed: ends only
+            w = np.zeros(2)
         s = ta - t0
         # robot state at the piece start
         ps = p0 + v0 * s + 0.5 * u * s * s
         vs = v0 + u * s
         d, tau = _piece_min(ps - ba, vs - w, 0.5 * u, tb - ta)
         if d < best[0]:
-            best = (d, s + tau)
+            best = (d, min(max(s + tau, 0.0), T))   # (t0 + tau) - t0 can round past T
     return best

@@ -6,7 +6,7 @@ from hypothesis import given, settings, strategies as st
 import safety as S
 from proofs import ReferenceChecker
 from safety import strategies as sst
-from tests.truth import true_clearance
+from benchmarks.simulate import period_contacts
 
 
 @settings(max_examples=150)
@@ -52,8 +52,9 @@ def test_following_the_kernel_never_collides(robot, world, data):
         plan = checker.maneuvers.plan(robot, s)
         i = checker.maneuvers.index(v.witness)
         u = plan.controls[0, i] if plan.n_periods[i] else np.zeros(2)
-        # the true motion over this period, densely: the witness itself covers it
-        assert true_clearance(robot, checker.maneuvers, s, v.witness, world, horizon_after_stop=0.0) > 0
+        # the true motion over this period, exactly (quadratic robot piece vs piecewise-linear obstacles)
+        hits, wall = period_contacts(s, u, robot.dt, robot.radius, world)
+        assert not hits.any() and not wall
         s = robot.step(s, u)
         world = world.shifted(robot.dt)
         v = checker.check(s, world, hint=checker.maneuvers.tail(v.witness))
