@@ -93,7 +93,9 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
     if not admitted:
         _reject(f"witness {cert.witness} exceeds v_max: it is not in E(next_state)")
     full = Path(rb, tuple(s))  # type: ignore[arg-type]
-    full.periods = first.periods + tail.periods
+    resting = s[2] == 0.0 and s[3] == 0.0 and u[0] == 0.0 and u[1] == 0.0 and not tail.periods
+    # a robot at rest that stays at rest forever: no moving period at all, the rest phase starts at 0
+    full.periods = [] if resting else first.periods + tail.periods
     full.end = tail.end
     for (_, _, _, _, ux, uy) in full.periods:
         if math.hypot(ux, uy) > rb.a_max * (1 + 1e-9):

@@ -117,6 +117,24 @@ class RawObstacle:
         q = self.q
         return (q[i][0] + f * (q[i + 1][0] - q[i][0]), q[i][1] + f * (q[i + 1][1] - q[i][1]))
 
+    def window_distance(self, px: float, py: float, T: float) -> float:
+        """Exact ``min_{0 <= t <= T} |p - b(t)|``: b is a polyline between its velocity changes."""
+        cuts = [0.0, T]
+        if self.kind == "sampled":
+            cuts += [t for t in self.t if 0.0 < t < T]
+        elif self.kind == "periodic" and self.speed > 0.0:
+            s0, s1 = self.phase, self.phase + self.speed * T
+            n = math.floor(s0 / self.length)
+            while n * self.length <= s1:
+                for c in self.cum[:-1]:
+                    arc = n * self.length + c
+                    if s0 < arc < s1:
+                        cuts.append((arc - self.phase) / self.speed)
+                n += 1
+        cuts.sort()
+        pts = [self.at(t) for t in cuts]
+        return min(_point_segment(px, py, *pts[i], *pts[i + 1]) for i in range(len(pts) - 1))
+
     def trace_distance(self, px: float, py: float, t_start: float) -> float:
         """Exact ``inf_{t >= t_start} |p - b(t)|``."""
         if self.kind == "linear":
@@ -250,9 +268,21 @@ class ReferenceChecker:
         return path_clearance(self.robot, path, world, self.substeps) if ok else -INF
 
     def transition_clearance(self, state, control, world: WorldModel) -> float:
-        path = Path(self.robot, self._state(state))
+        """Clearance bound of one period under ``control``; for a robot at rest that stays at rest,
+        the larger of that and the exact distance to each obstacle's path during the period."""
+        s = self._state(state)
+        path = Path(self.robot, s)
         path.push(float(control[0]), float(control[1]))
-        return path_clearance(self.robot, path, world, self.substeps, rest=False)
+        c = path_clearance(self.robot, path, world, self.substeps, rest=False)
+        if s[2] == 0.0 and s[3] == 0.0 and float(control[0]) == 0.0 and float(control[1]) == 0.0:
+            r = float(self.robot.radius)
+            still = min([RawObstacle(o).window_distance(s[0], s[1], float(self.robot.dt)) - r - o.radius
+                         for o in world.obstacles] + [INF])
+            ws = world.workspace
+            if ws is not None:
+                still = min(still, s[0] - r - ws.xmin, s[1] - r - ws.ymin, ws.xmax - s[0] - r, ws.ymax - s[1] - r)
+            c = max(c, still)
+        return c
 
     def check(self, state, world: WorldModel) -> Verdict:
         """``s`` in ICS_E iff no maneuver of E(s) has ``c(e) > margin``; the first certified one is the witness."""

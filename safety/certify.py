@@ -149,7 +149,13 @@ def certify(checker: ICSChecker, state: object, control: object, world: WorldMod
     verdict = checker.check(s1, world.shifted(robot.dt), hint=hint)
     if verdict.is_ics:
         return Refusal("next_state_ics", "the next state is in ICS_E: every braking maneuver from it collides", tc)
-    return build_certificate(checker, s, u, verdict.witness, world)  # type: ignore[arg-type]
+    cert = build_certificate(checker, s, u, verdict.witness, world)  # type: ignore[arg-type]
+    if not cert.clearance > checker.margin:
+        # only when a resting robot's exact transition window passed but the certificate's
+        # Lipschitz intervals for that period do not: refuse rather than issue an unprovable claim
+        return Refusal("transition_collides", "the transition at rest cannot be proven by the certificate's "
+                       "sample intervals", cert.clearance)
+    return cert
 
 
 def build_certificate(checker: ICSChecker, s: np.ndarray, u: np.ndarray, witness: tuple[int, int],
@@ -163,15 +169,20 @@ def build_certificate(checker: ICSChecker, s: np.ndarray, u: np.ndarray, witness
     j, k = fam.validate(witness)
     plan = integrate(robot, s1, robot.a_max * fam._units[[j]], np.array([k]))  # type: ignore[attr-defined]
     n = int(plan.n_periods[0])
-    starts = np.vstack([s[None, :], plan.starts[:n, 0]])          # (n+1, 4) period starts
-    ctrls = np.vstack([u[None, :], plan.controls[:n, 0]])          # (n+1, 2)
+    # at rest, staying at rest, with the brake (no period) as witness: the whole path rests at p from
+    # t = 0, and its rest phase (exact trace from 0) is the proof - no Lipschitz intervals at all
+    resting = n == 0 and s[2] == 0.0 and s[3] == 0.0 and u[0] == 0.0 and u[1] == 0.0
+    starts = np.vstack([s[None, :], plan.starts[:n, 0]])[(1 if resting else 0):]   # period starts
+    ctrls = np.vstack([u[None, :], plan.controls[:n, 0]])[(1 if resting else 0):]
     end = plan.starts[n, 0]
     tau = np.arange(m) * h
     pos = starts[:, None, :2] + starts[:, None, 2:] * tau[None, :, None] + 0.5 * ctrls[:, None, :] * (tau * tau)[None, :, None]
     vel = starts[:, None, 2:] + ctrls[:, None, :] * tau[None, :, None]
     pos = np.vstack([pos.reshape(-1, 2), end[None, :2]])
     vel = np.vstack([vel.reshape(-1, 2), end[None, 2:]])
-    P = n + 1
+    P = starts.shape[0]
+    if resting:
+        pos, vel = end[None, :2], end[None, 2:]
     frame = checker._frame(world, P)          # obstacle positions on this very grid (cached per model)
     times = frame.times
     speed = np.hypot(vel[:, 0], vel[:, 1])
@@ -188,10 +199,10 @@ def build_certificate(checker: ICSChecker, s: np.ndarray, u: np.ndarray, witness
             rest = frame.pack.rest_distances(end[None, :2], np.array([times[-1]]), np.full(N, np.inf))[0]
         else:
             rest = np.array([float(o.trace_distances(end[None, :2], np.array([times[-1]]))[0]) for o in obs])
-        clearance = min(float(bound.min()), float((rest - frame.R).min()))
+        clearance = min(float(bound.min()) if bound.size else np.inf, float((rest - frame.R).min()))
     else:
         dist, rest = np.zeros((0, len(times))), np.zeros(0)
-    walls = float(checker._walls(_path_plan(starts, ctrls, end), np.array([0]), world)[0])
+    walls = float(checker._walls(_path_plan(starts if P else end[None, :], ctrls, end), np.array([0]), world)[0])
     clearance = min(clearance, walls)
     return Certificate(robot=robot, directions=fam.directions, swerve_steps=fam.swerve_steps, substeps=m,
                        margin=checker.margin, state=s.copy(), control=u.copy(), next_state=s1, witness=witness,

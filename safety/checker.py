@@ -329,7 +329,13 @@ class ICSChecker:
         frame = self._frame(world, 1)
         plan = ManeuverPlan(ids=np.zeros((C, 2), int), starts=starts, controls=controls[None], n_periods=np.ones(C, int),
                             admitted=np.ones(C, bool), stops=p1)
-        return self._clearances(plan, np.arange(C), world, frame, rest=False)
+        clr = self._clearances(plan, np.arange(C), world, frame, rest=False)
+        still = (state[2] == 0.0 and state[3] == 0.0) & np.all(controls == 0.0, axis=1)
+        if still.any():
+            # a robot at rest that stays at rest: the exact distance to each obstacle's path during
+            # [0, dt] (T2 on a window), which is never below the rest clearance of the brake (T6)
+            clr = np.where(still, np.maximum(clr, stationary_clearance(self.robot, state[:2], world, self.robot.dt)), clr)
+        return clr
 
     def plan_clearances(self, plan: ManeuverPlan, world: WorldModel, rest: bool = True) -> np.ndarray:
         """Clearance lower bounds of every row of ``plan`` (no early exit); ``rest=False`` drops the
@@ -534,6 +540,31 @@ class ICSChecker:
             hi = np.maximum(hi, x.max(axis=0))
         return np.minimum.reduce([lo[:, 0] - r - ws.xmin, lo[:, 1] - r - ws.ymin,
                                   ws.xmax - hi[:, 0] - r, ws.ymax - hi[:, 1] - r])
+
+
+def stationary_clearance(robot: PointMass, point: np.ndarray, world: WorldModel, T: float) -> float:
+    """Exact clearance of a robot resting at ``point`` during ``[0, T]``: each obstacle's path over the
+    window is a polyline (between its breakpoints), so point-segment distances are exact; ``-inf`` if a
+    prediction gives no breakpoints (the caller keeps its Lipschitz bound)."""
+    best = np.inf
+    for o in world.obstacles:
+        bps = o.breakpoints(0.0, T)
+        if bps is None:
+            return -np.inf
+        ts = np.concatenate([[0.0], bps, [T]])
+        b = o.positions(ts)
+        a0, b0 = b[:-1], b[1:]
+        ab = b0 - a0
+        ap = point[None, :] - a0
+        den = np.einsum("ki,ki->k", ab, ab)
+        t = np.clip(np.where(den > 0, np.einsum("ki,ki->k", ap, ab) / np.where(den > 0, den, 1.0), 0.0), 0.0, 1.0)
+        r = ap - t[:, None] * ab
+        best = min(best, float(np.hypot(r[:, 0], r[:, 1]).min()) - robot.radius - o.radius)
+    ws = world.workspace
+    if ws is not None:
+        x, y, r = float(point[0]), float(point[1]), robot.radius
+        best = min(best, x - r - ws.xmin, y - r - ws.ymin, ws.xmax - x - r, ws.ymax - y - r)
+    return best
 
 
 def _check_world(world: object) -> None:

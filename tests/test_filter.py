@@ -36,7 +36,9 @@ def test_filter_returns_the_nominal_when_admissible_and_only_checked_certificate
         assert res.certificate is not None and res.nominal is None
     else:
         assert res.modified and res.nominal is not None and res.nominal.reason == nominal.reason
-    if checker.check(s, world).is_ics:
+    if nominal.ok:
+        pass    # certified (ICS_E is conservative: an admissible control can exist even from a state in it)
+    elif checker.check(s, world).is_ics:
         assert res.certificate is None and "ICS_E" in res.reason
     else:
         assert res.certificate is not None, "outside ICS_E the filter always certifies (kernel theorem)"

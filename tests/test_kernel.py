@@ -58,3 +58,24 @@ def test_following_the_kernel_never_collides(robot, world, data):
         s = robot.step(s, u)
         world = world.shifted(robot.dt)
         v = checker.check(s, world, hint=checker.maneuvers.tail(v.witness))
+
+
+def test_kernel_theorem_from_rest_when_staying_at_rest_is_the_witness():
+    """Found by Hypothesis: at rest, the only witness is to stay at rest (a fast obstacle passes
+    1.118 m away, R = 1.0625). The witness was certified by the exact rest phase, but the transition
+    u = 0 was checked with the Lipschitz bound (L h / 2 = 0.5 m > 0.056 m) and refused. A resting
+    robot's transition is now checked exactly on the window, so the theorem holds; certify issues
+    an all-at-rest certificate that the independent checker accepts."""
+    from proofs import check_certificate
+    robot = S.PointMass(0.75, 1.0, 0.25)
+    fam = S.BrakingManeuvers(1, 0)
+    world = S.WorldModel([S.LinearPrediction((0.0, 2.0), (0.0, 0.0), 1.0),
+                          S.LinearPrediction((0.5, 1.0), (4.0, 0.0), 0.3125)])
+    s = np.zeros(4)
+    for checker in (S.ICSChecker(robot, fam), ReferenceChecker(robot, fam)):
+        v = checker.check(s, world)
+        assert not v.is_ics and v.witness == (0, 0)
+        assert checker.transition_clearance(s, np.zeros(2), world) > checker.margin
+    cert = S.certify(S.ICSChecker(robot, fam), s, np.zeros(2), world)
+    assert cert.ok and len(cert.times) == 1
+    check_certificate(cert, world, robot=robot)

@@ -52,8 +52,14 @@ def test_speed_bound_is_a_lipschitz_constant(pred, ts):
 @given(sst.predictions(), st.floats(0, 10), st.lists(st.floats(0, 20), min_size=1, max_size=10))
 def test_shifted_prediction_is_the_same_motion(pred, dt, ts):
     t = np.array(ts)
-    assert np.allclose(pred.shifted(dt).positions(t), pred.positions(t + dt), atol=1e-9)
-    assert pred.shifted(dt).speed_bound <= pred.speed_bound + 1e-12
+    sh = pred.shifted(dt)
+    assert np.allclose(sh.positions(t), pred.positions(t + dt), atol=1e-9)
+    # the re-based first sample b(dt) is interpolated, so the first segment's speed may exceed the
+    # true one by its rounding (a few ulps of the coordinates) over its duration - nothing more
+    slack = 1e-12
+    if isinstance(sh, S.SampledPrediction) and sh.times.shape[0] > 1:
+        slack += 8 * np.spacing(float(np.abs(pred.samples).max()) + 1.0) / sh.times[1]
+    assert sh.speed_bound <= pred.speed_bound + slack
 
 
 @given(sst.predictions(), st.tuples(st.floats(-5, 25), st.floats(-5, 25)), st.floats(0, 8))
