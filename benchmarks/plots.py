@@ -22,12 +22,17 @@ def _plt():
     return plt
 
 
+def _circle(*args, **kw):
+    from matplotlib.patches import Circle
+    return Circle(*args, **kw)
+
+
 def _paths(ax, scenario: Scenario, t: float = 0.0, alpha: float = 0.5):
     for i, o in enumerate(scenario.obstacles):
         v = np.vstack([o.vertices, o.vertices[:1]])
         ax.plot(v[:, 0], v[:, 1], lw=0.8, alpha=alpha, color=f"C{i % 10}")
         c = o.position(t)
-        ax.add_patch(__import__("matplotlib.patches", fromlist=["Circle"]).Circle(c, o.radius, color=f"C{i % 10}"))
+        ax.add_patch(_circle(c, o.radius, color=f"C{i % 10}"))
     s = scenario.config.size
     ax.set_xlim(0, s)
     ax.set_ylim(0, s)
@@ -72,7 +77,7 @@ def ics_slice(scenario: Scenario, path: Path, t: float, velocity: tuple[float, f
         v = np.vstack([o.vertices, o.vertices[:1]])
         ax.plot(v[:, 0], v[:, 1], lw=0.6, alpha=0.6, color=f"C{i % 10}")
         p = o.position(t)
-        ax.add_patch(__import__("matplotlib.patches", fromlist=["Circle"]).Circle(p, o.radius, fill=False, color="red"))
+        ax.add_patch(_circle(p, o.radius, fill=False, color="red"))
     ax.set_xlim(x0, x0 + window)
     ax.set_ylim(y0, y0 + window)
     ax.set_aspect("equal")

@@ -103,9 +103,9 @@ def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | N
     times = []
     traj = [(0.0, float(s[0]), float(s[1]))] if record else None
     ctimes = []
+    truth = scenario.truth(0.0)
     for k in range(steps):
         t = k * dt
-        truth = scenario.truth(t)
         model = world_model(truth, t_f)
         goal = goals[goal_i % len(goals)]
         t0 = time.perf_counter()
@@ -135,7 +135,7 @@ def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | N
         tau = np.linspace(0.0, dt, 9)
         sp = np.hypot(*(s[2:][None] + u[None] * tau[:, None]).T)
         dist += float(dt / 24 * (sp[0] + 4 * sp[1:-1:2].sum() + 2 * sp[2:-1:2].sum() + sp[-1]))
-        s = s1
+        s, truth = s1, truth1
         if record:
             traj.append((round(t + dt, 6), float(s[0]), float(s[1])))
         if float(np.hypot(*(s[:2] - goal))) <= c.goal_tolerance:

@@ -35,5 +35,8 @@ def run(scheme, world: S.WorldModel, start, goal, steps: int) -> dict:
         world = world.shifted(robot.dt)
         in_contact = np.array([np.hypot(*(o.position(0.0) - s[:2])) < robot.radius + o.radius for o in world.obstacles],
                               dtype=bool)
-        wall_in = bool(wall) and hits is not None and wall
+        ws = world.workspace
+        r = robot.radius
+        wall_in = ws is not None and bool(min(s[0] - r - ws.xmin, s[1] - r - ws.ymin,
+                                              ws.xmax - s[0] - r, ws.ymax - s[1] - r) < 0)
     return {"collisions": contacts, "no_admissible": no_adm, "first_hit": first_hit, "final": s}

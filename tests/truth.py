@@ -14,10 +14,6 @@ from scipy.optimize import minimize_scalar
 import safety as S
 
 
-def robot_positions(robot, fam, state, maneuver, times):
-    return fam.positions(robot, state, maneuver, times)
-
-
 def true_clearance(robot: S.PointMass, fam: S.BrakingManeuvers, state, maneuver, world: S.WorldModel,
                    horizon_after_stop: float = 400.0, density: int = 200) -> float:
     """min over t in [0, t_stop + horizon] of the clearance of maneuver's path (dense + polished),
