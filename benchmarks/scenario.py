@@ -23,7 +23,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
+from safety._kernel import interp1
 from safety import ICSChecker, PeriodicPrediction, PointMass, SampledPrediction, WorldModel, Workspace
 
 __all__ = ["BenchmarkConfig", "Scenario", "make_scenario", "bspline_points", "world_model"]
@@ -153,13 +155,65 @@ def world_model(truth: WorldModel, t_f: float) -> WorldModel:
         return truth
     out = []
     for o in truth.obstacles:
-        assert isinstance(o, PeriodicPrediction)
-        bp = o.breakpoints(0.0, t_f)
-        times = np.concatenate([[0.0], bp, [t_f]])
-        pos = o.positions(times)
-        # velocity at t_F: that of the segment being travelled just before t_F
-        eps = min(1e-6, 0.5 * (t_f - times[-2]))
-        tail = (pos[-1] - o.position(t_f - eps)) / eps if o.speed > 0 else np.zeros(2)
-        tail = tail * (o.speed / max(float(np.hypot(*tail)), 1e-300)) if o.speed > 0 else tail
-        out.append(SampledPrediction(times, pos, o.radius, tail))
+        assert type(o) is PeriodicPrediction
+        times, pos, tail, seg_w = _known_window(o._closed, o._cum, o.length, o.phase, o.speed, float(t_f))
+        if seg_w > 0.0:   # always, unless the path repeats a vertex
+            w = max(math.hypot(tail[0], tail[1]), seg_w)   # as SampledPrediction computes it
+            out.append(SampledPrediction._trusted(times, pos, o.radius, tail, w))
+        else:  # pragma: no cover - the validating constructor says what is wrong
+            out.append(SampledPrediction(times, pos, o.radius, tail))
     return WorldModel(out, truth.workspace)
+
+
+@njit(cache=True, fastmath=False)
+def _known_window(closed, cum, length, phase, speed, t_f):
+    """The known part of one periodic obstacle's model, with exactly the arithmetic of
+    ``PeriodicPrediction.breakpoints(0, t_f)`` and ``.positions`` (times: 0, the vertex crossings,
+    ``t_F``), the tail velocity (direction of the motion just before ``t_F``, from a difference over
+    ``eps = min(1e-6, (t_F - last crossing) / 2)``, scaled to the speed), and the largest segment speed
+    (``-1`` if two times coincide)."""
+    K = cum.shape[0] - 1
+    bps = []
+    if speed > 0.0 and t_f > 0.0:
+        sa = phase + speed * 0.0
+        sb = phase + speed * t_f
+        for n in range(math.floor(sa / length), math.floor(sb / length) + 1):
+            for k in range(K):
+                arc = n * length + cum[k]
+                if arc > sa and arc < sb:
+                    bps.append((arc - phase) / speed)
+    M = len(bps) + 2
+    times = np.empty(M)
+    times[0] = 0.0
+    for i in range(len(bps)):
+        times[i + 1] = bps[i]
+    times[M - 1] = t_f
+    eps = min(1e-6, 0.5 * (t_f - times[M - 2]))
+    pos = np.empty((M, 2))
+    cx = closed[:, 0].copy()
+    cy = closed[:, 1].copy()
+    for i in range(M + 1):
+        t = times[i] if i < M else t_f - eps
+        s = (phase + speed * t) % length
+        x = interp1(s, cum, cx)
+        y = interp1(s, cum, cy)
+        if i < M:
+            pos[i, 0] = x
+            pos[i, 1] = y
+        else:
+            ex = x
+            ey = y
+    tail = np.zeros(2)
+    if speed > 0.0:
+        tx = (pos[M - 1, 0] - ex) / eps
+        ty = (pos[M - 1, 1] - ey) / eps
+        f = speed / max(np.hypot(tx, ty), 1e-300)
+        tail[0] = tx * f
+        tail[1] = ty * f
+    w = 0.0
+    for i in range(M - 1):
+        dtt = times[i + 1] - times[i]
+        if not dtt > 0.0:
+            return times, pos, tail, -1.0
+        w = max(w, np.hypot(pos[i + 1, 0] - pos[i, 0], pos[i + 1, 1] - pos[i, 1]) / dtt)
+    return times, pos, tail, w

@@ -21,6 +21,70 @@ SPEED_RTOL = 1e-9
 
 
 @njit(cache=True, fastmath=False)
+def _interp_at(x, xp, fp, lo, hi, j):
+    """``numpy.interp(x, xp[lo:hi], fp[lo:hi])`` bit for bit for finite data (numpy's own branches and
+    formula: ``slope (x - xp[j]) + fp[j]``, exact at knots, clamped outside), with ``j`` (absolute index, or
+    -1) a known interval ``xp[j] <= x < xp[j + 1]``. Returns (value, j)."""
+    if x < xp[lo]:
+        return fp[lo], lo
+    if not x < xp[hi - 1]:
+        return fp[hi - 1], hi - 1
+    if j < lo or not (xp[j] <= x and x < xp[j + 1]):
+        a = lo
+        b = hi - 1
+        while b - a > 1:          # xp[a] <= x < xp[b]
+            mid = (a + b) >> 1
+            if xp[mid] <= x:
+                a = mid
+            else:
+                b = mid
+        j = a
+    if xp[j] == x:
+        return fp[j], j
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    # numpy retries from the right end when this is NaN; with finite data and xp[j] < xp[j + 1]
+    # (the search never lands on an empty interval) it cannot be
+    return slope * (x - xp[j]) + fp[j], j
+
+
+@njit(cache=True, fastmath=False)
+def interp1(x, xp, fp):
+    """``numpy.interp(x, xp, fp)`` for one ``x``, bit for bit."""
+    return _interp_at(x, xp, fp, 0, xp.shape[0], -1)[0]
+
+
+@njit(cache=True, fastmath=False)
+def grid_positions(t, kind, first, count, xp, fx, fy, par):
+    """Obstacle centres (N, G, 2) at times ``t`` (G,) for the built-in predictions, with exactly
+    the arithmetic of their ``positions`` methods. Obstacle ``i``'s knots are
+    ``xp/fx/fy[first[i]: first[i] + count[i]]``; ``par[i]`` holds
+    kind 0 (linear): ``(0, ox, oy, vx, vy)`` - ``o + t v``;
+    kind 1 (sampled): ``(t_F, ox, oy, vx, vy)`` - interpolation of the knots, then ``o + (t - t_F) v``;
+    kind 2 (periodic): ``(phase, speed, length, 0, 0)`` - interpolation at arc ``(phase + speed t) mod length``."""
+    N = kind.shape[0]
+    G = t.shape[0]
+    out = np.empty((N, G, 2))
+    for i in range(N):
+        a = first[i]
+        b = a + count[i]
+        j = -1
+        for g in range(G):
+            tt = t[g]
+            if kind[i] == 0:
+                out[i, g, 0] = par[i, 1] + tt * par[i, 3]
+                out[i, g, 1] = par[i, 2] + tt * par[i, 4]
+            elif kind[i] == 1 and tt > par[i, 0]:
+                d = tt - par[i, 0]
+                out[i, g, 0] = par[i, 1] + d * par[i, 3]
+                out[i, g, 1] = par[i, 2] + d * par[i, 4]
+            else:
+                x = tt if kind[i] == 1 else (par[i, 0] + par[i, 1] * tt) % par[i, 2]
+                out[i, g, 0], j = _interp_at(x, xp, fx, a, b, j)
+                out[i, g, 1] = _interp_at(x, xp, fy, a, b, j)[0]
+    return out
+
+
+@njit(cache=True, fastmath=False)
 def _seg_dist(px, py, ax, ay, bx, by):
     ux = bx - ax
     uy = by - ay

@@ -35,7 +35,7 @@ from . import _validate as V
 from .errors import InvalidInputError
 from .maneuvers import BrakingManeuvers, ManeuverPlan
 from .robot import PointMass
-from .world import WorldModel
+from .world import LinearPrediction, PeriodicPrediction, SampledPrediction, WorldModel
 
 __all__ = ["ICSChecker", "Verdict", "DEFAULT_MARGIN", "DEFAULT_SUBSTEPS"]
 
@@ -101,8 +101,11 @@ class _Pack:
         has = counts > 0
         a = np.concatenate([np.reshape(p[2], (-1, 2)) for p in pieces])
         b = np.concatenate([np.reshape(p[3], (-1, 2)) for p in pieces])
-        lo = np.array([np.minimum(p[2].min(axis=0), p[3].min(axis=0)) for p, h in zip(pieces, has) if h]).reshape(-1, 2)
-        hi = np.array([np.maximum(p[2].max(axis=0), p[3].max(axis=0)) for p, h in zip(pieces, has) if h]).reshape(-1, 2)
+        if has.any():   # bounding box of each obstacle's segments (its end points' extremes)
+            lo = np.minimum(np.minimum.reduceat(a, offs[has], axis=0), np.minimum.reduceat(b, offs[has], axis=0))
+            hi = np.maximum(np.maximum.reduceat(a, offs[has], axis=0), np.maximum.reduceat(b, offs[has], axis=0))
+        else:
+            lo = hi = np.zeros((0, 2))
         return _Pack(np.concatenate([p[0] for p in pieces]).astype(float), np.concatenate([p[1] for p in pieces]).astype(float),
                      a, b, offs[has], counts[has], np.nonzero(has)[0], lo, hi,
                      np.array([p[4] for p in pieces], float), np.array([p[5] for p in pieces], float).reshape(-1, 2),
@@ -442,7 +445,12 @@ class ICSChecker:
             h = dt / m
             t = np.append((np.arange(P)[:, None] * dt + np.arange(m)[None, :] * h).ravel(), P * dt)
             obs = world.obstacles
-            pos = np.stack([o.positions(t) for o in obs]) if obs else np.zeros((0, t.shape[0], 2))
+            motion = _motion(world)
+            if motion is not None:   # the built-in kinds, compiled (same values as ``positions``)
+                from ._kernel import grid_positions
+                pos = grid_positions(t, *motion)
+            else:
+                pos = np.stack([o.positions(t) for o in obs]) if obs else np.zeros((0, t.shape[0], 2))
             w = np.array([o.speed_bound for o in obs], dtype=float)
             rad = np.array([o.radius for o in obs], dtype=float)
             if "pack" not in world._cache:
@@ -540,6 +548,40 @@ class ICSChecker:
             hi = np.maximum(hi, x.max(axis=0))
         return np.minimum.reduce([lo[:, 0] - r - ws.xmin, lo[:, 1] - r - ws.ymin,
                                   ws.xmax - hi[:, 0] - r, ws.ymax - hi[:, 1] - r])
+
+
+def _motion(world: WorldModel) -> tuple | None:
+    """The motion of every obstacle as flat arrays for :func:`safety._kernel.grid_positions`, or
+    ``None`` when some prediction is not one of the built-in kinds (exact types: a subclass may
+    override ``positions``)."""
+    obs = world.obstacles
+    N = len(obs)
+    kind = np.zeros(N, np.int64)
+    count = np.zeros(N, np.int64)
+    par = np.zeros((N, 5))
+    knots, vals = [], []
+    for i, o in enumerate(obs):
+        tp = type(o)
+        if tp is LinearPrediction:
+            par[i, 1:3], par[i, 3:5] = o.position0, o.velocity
+            continue
+        if tp is SampledPrediction:
+            kind[i] = 1
+            par[i, 0], par[i, 1:3], par[i, 3:5] = o.times[-1], o.samples[-1], o.tail_velocity
+            knots.append(o.times)
+            vals.append(o.samples)
+        elif tp is PeriodicPrediction:
+            kind[i] = 2
+            par[i, :3] = o.phase, o.speed, o.length
+            knots.append(o._cum)  # type: ignore[attr-defined]
+            vals.append(o._closed)  # type: ignore[attr-defined]
+        else:
+            return None
+        count[i] = knots[-1].shape[0]
+    first = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
+    xp = np.concatenate(knots) if knots else np.zeros(0)
+    fp = np.concatenate(vals) if vals else np.zeros((0, 2))
+    return kind, first, count, xp, np.ascontiguousarray(fp[:, 0]), np.ascontiguousarray(fp[:, 1]), par
 
 
 def stationary_clearance(robot: PointMass, point: np.ndarray, world: WorldModel, T: float) -> float:

@@ -271,9 +271,11 @@ class SampledPrediction(Prediction):
         return SampledPrediction._trusted(times, pos, self.radius, self.tail_velocity)
 
     @classmethod
-    def _trusted(cls, times: np.ndarray, samples: np.ndarray, radius: float, tail: np.ndarray) -> "SampledPrediction":
+    def _trusted(cls, times: np.ndarray, samples: np.ndarray, radius: float, tail: np.ndarray,
+                 w: float | None = None) -> "SampledPrediction":
         """Build from data derived from an already validated prediction (no re-validation: hot path).
-        ``shifted`` keeps times strictly increasing from 0 and every number finite."""
+        ``shifted`` keeps times strictly increasing from 0 and every number finite. ``w``: the speed
+        bound when the caller has computed it exactly as below."""
         new = object.__new__(cls)
         times.setflags(write=False)
         samples.setflags(write=False)
@@ -281,11 +283,12 @@ class SampledPrediction(Prediction):
         object.__setattr__(new, "samples", samples)
         object.__setattr__(new, "radius", radius)
         object.__setattr__(new, "tail_velocity", tail)
-        w = float(math.hypot(tail[0], tail[1]))
-        if times.shape[0] > 1:
-            seg = np.diff(samples, axis=0)
-            w = max(w, float((np.hypot(seg[:, 0], seg[:, 1]) / np.diff(times)).max()))
-        object.__setattr__(new, "_w", w)
+        if w is None:
+            w = float(math.hypot(tail[0], tail[1]))
+            if times.shape[0] > 1:
+                seg = np.diff(samples, axis=0)
+                w = max(w, float((np.hypot(seg[:, 0], seg[:, 1]) / np.diff(times)).max()))
+        object.__setattr__(new, "_w", float(w))
         return new
 
     def to_dict(self) -> dict:
@@ -327,6 +330,7 @@ class PeriodicPrediction(Prediction):
         object.__setattr__(self, "_closed", closed)
         object.__setattr__(self, "_cum", cum)
         object.__setattr__(self, "length", length)
+        self.trace_pieces()   # computed once, shared by every shifted copy
 
     @property
     def speed_bound(self) -> float:
@@ -369,11 +373,27 @@ class PeriodicPrediction(Prediction):
         if self.speed == 0.0:
             e = np.zeros(0)
             return (e, e, np.zeros((0, 2)), np.zeros((0, 2)), 0.0, self.position(0.0), np.zeros(2))
-        n = c.shape[0] - 1
-        return (np.full(n, -np.inf), np.full(n, np.inf), c[:-1], c[1:], 0.0, c[0], np.zeros(2))
+        got = self.__dict__.get("_pieces")   # the same for every phase: shared by shifted copies
+        if got is None:
+            n = c.shape[0] - 1
+            ta, tb, z = np.full(n, -np.inf), np.full(n, np.inf), np.zeros(2)
+            for x in (ta, tb, z):
+                x.setflags(write=False)
+            got = (ta, tb, c[:-1], c[1:], 0.0, c[0], z)
+            object.__setattr__(self, "_pieces", got)
+        return got
 
     def shifted(self, dt: float) -> "PeriodicPrediction":
-        return PeriodicPrediction(self.vertices, self.speed, self.radius, self.phase + self.speed * dt)
+        dt = V.real("dt", dt)
+        # the same validated path (shared read-only arrays); only the phase moves - exactly the
+        # value ``PeriodicPrediction(vertices, speed, radius, phase + speed dt)`` would store
+        new = object.__new__(PeriodicPrediction)
+        new.__dict__.update(self.__dict__)
+        phase = self.phase + self.speed * dt
+        if not math.isfinite(phase):
+            raise InvalidInputError("dt", dt, "a time for which the phase stays finite")
+        object.__setattr__(new, "phase", float(phase) % self.length)
+        return new
 
     def to_dict(self) -> dict:
         return {"kind": "periodic", "vertices": self.vertices.tolist(), "speed": self.speed,

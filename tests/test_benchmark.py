@@ -78,6 +78,23 @@ def test_world_model_is_the_truth_up_to_t_f_then_linear(scenario, t_f):
     assert world_model(truth, math.inf) is truth
 
 
+@pytest.mark.parametrize("t_f", [0.05, 1.0, 5.0, 37.0])
+def test_world_model_is_built_exactly_as_the_predictions_define_it(scenario, t_f):
+    """world_model's compiled construction = the plain one from PeriodicPrediction's own methods
+    (vertex crossings, positions, tail from a difference over eps, speed bound), bit for bit."""
+    for t in (0.0, 12.3, 77.7):
+        truth = scenario.truth(t)
+        for o, m in zip(truth.obstacles, world_model(truth, t_f).obstacles):
+            times = np.concatenate([[0.0], o.breakpoints(0.0, t_f), [t_f]])
+            eps = min(1e-6, 0.5 * (t_f - times[-2]))
+            pos = o.positions(times)
+            tail = (pos[-1] - o.position(t_f - eps)) / eps
+            tail = tail * (o.speed / max(float(np.hypot(*tail)), 1e-300))
+            plain = S.SampledPrediction(times, pos, o.radius, tail)
+            assert np.array_equal(m.times, plain.times) and np.array_equal(m.samples, plain.samples)
+            assert np.array_equal(m.tail_velocity, plain.tail_velocity) and m.speed_bound == plain.speed_bound
+
+
 class Constant(Scheme):
     name = "constant"
 

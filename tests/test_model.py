@@ -62,6 +62,27 @@ def test_shifted_prediction_is_the_same_motion(pred, dt, ts):
     assert sh.speed_bound <= pred.speed_bound + slack
 
 
+@given(sst.worlds(max_obstacles=6), st.lists(st.floats(0, 40), min_size=1, max_size=30))
+def test_compiled_grid_evaluation_is_each_predictions_own_bit_for_bit(world, ts):
+    """The fast engine evaluates built-in predictions on its grid in compiled code
+    (:func:`safety._kernel.grid_positions`); it must give exactly what ``positions`` gives."""
+    from safety._kernel import grid_positions
+    from safety.checker import _motion
+    t = np.sort(np.array(ts))
+    got = grid_positions(t, *_motion(world))
+    want = np.stack([o.positions(t) for o in world.obstacles]) if world.obstacles else np.zeros((0, len(t), 2))
+    assert np.array_equal(got, want)
+
+
+def test_a_subclassed_prediction_is_evaluated_by_its_own_method():
+    from safety.checker import _motion
+
+    class Wobbly(S.LinearPrediction):
+        def positions(self, times):
+            return super().positions(times) + 0.1
+    assert _motion(S.WorldModel([Wobbly([0, 0], [1, 0], 1.0)])) is None
+
+
 @given(sst.predictions(), st.tuples(st.floats(-5, 25), st.floats(-5, 25)), st.floats(0, 8))
 def test_trace_distance_is_exact(pred, point, t0):
     """Exact distance to {b(t): t >= t0}: never above the truth, and equal to it.
