@@ -72,10 +72,11 @@ def period_contacts(state: np.ndarray, u: np.ndarray, dt: float, radius: float, 
     p0, v0 = state[:2], state[2:]
     hits = np.zeros(len(truth.obstacles), dtype=bool)
     reach = float(np.hypot(*v0)) * dt + 0.5 * float(np.hypot(*u)) * dt * dt
+    c = truth.centres(np.zeros(1))[:, 0]
+    gaps = np.hypot(c[:, 0] - p0[0], c[:, 1] - p0[1])
     for i, o in enumerate(truth.obstacles):
         R = radius + o.radius
-        gap = float(np.hypot(*(o.position(0.0) - p0)))
-        if gap - reach - o.speed_bound * dt >= R:
+        if gaps[i] - reach - o.speed_bound * dt >= R:
             continue   # cannot meet within the period
         d, _ = min_distance(p0, v0, u, o, 0.0, dt)
         hits[i] = d < R
@@ -104,6 +105,7 @@ def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | N
     traj = [(0.0, float(s[0]), float(s[1]))] if record else None
     ctimes = []
     truth = scenario.truth(0.0)
+    radii = np.array([o.radius for o in truth.obstacles], dtype=float)
     for k in range(steps):
         t = k * dt
         model = world_model(truth, t_f)
@@ -126,8 +128,8 @@ def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | N
         s1 = robot.step(s, u)
         # contact status at the period's end, for the next period's "already in contact"
         truth1 = scenario.truth(t + dt)
-        in_contact = np.array([float(np.hypot(*(o.position(0.0) - s1[:2]))) < robot.radius + o.radius
-                               for o in truth1.obstacles], dtype=bool)
+        c1 = truth1.centres(np.zeros(1))[:, 0]
+        in_contact = np.hypot(c1[:, 0] - s1[0], c1[:, 1] - s1[1]) < robot.radius + radii
         ws = truth1.workspace
         r = robot.radius
         wall_contact = bool(min(s1[0] - r - ws.xmin, s1[1] - r - ws.ymin, ws.xmax - s1[0] - r, ws.ymax - s1[1] - r) < 0)

@@ -262,10 +262,10 @@ class ReferenceChecker:
         j, k = maneuver
         return _maneuver_path(self.robot, self.maneuvers, self._state(state), 0 if k == 0 else j, k)
 
-    def maneuver_clearance(self, state, maneuver: tuple[int, int], world: WorldModel) -> float:
-        """``c(e(j, k))`` from ``state``, or ``-inf`` when ``e`` is not in E(s)."""
+    def maneuver_clearance(self, state, maneuver: tuple[int, int], world: WorldModel, t0: float = 0.0) -> float:
+        """``c(e(j, k))`` from ``state`` reached at model time ``t0``, or ``-inf`` when ``e`` is not in E(s)."""
         path, ok = self.maneuver_path(state, maneuver)
-        return path_clearance(self.robot, path, world, self.substeps) if ok else -INF
+        return path_clearance(self.robot, path, world, self.substeps, t0=float(t0)) if ok else -INF
 
     def transition_clearance(self, state, control, world: WorldModel) -> float:
         """Clearance bound of one period under ``control``; for a robot at rest that stays at rest,
@@ -284,12 +284,13 @@ class ReferenceChecker:
             c = max(c, still)
         return c
 
-    def check(self, state, world: WorldModel) -> Verdict:
-        """``s`` in ICS_E iff no maneuver of E(s) has ``c(e) > margin``; the first certified one is the witness."""
+    def check(self, state, world: WorldModel, t0: float = 0.0) -> Verdict:
+        """``s`` (reached at model time ``t0``) in ICS_E iff no maneuver of E(s) has ``c(e) > margin``;
+        the first certified one is the witness."""
         n = 0
         for jk in self.maneuvers.maneuvers:
             n += 1
-            c = self.maneuver_clearance(state, jk, world)
+            c = self.maneuver_clearance(state, jk, world, t0)
             if c > self.margin:
                 return Verdict(False, jk, c, n)
         return Verdict(True, None, -INF, n)

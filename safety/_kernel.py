@@ -147,145 +147,219 @@ def _rest_clearance(px, py, ts, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_fir
 
 
 @njit(cache=True, fastmath=False)
-def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, w, R, has_ws, ws,
+def cull(px, py, S, D, g0, G, B, w, R, margin, h, act):
+    """Broad phase (T8) for every path from ``p`` whose speed stays ``<= S`` and whose displacement
+    stays ``<= D``: on the samples ``g = 0 .. G-1`` (grid columns ``g0 + g``),
+    ``|p(t_g) - b_i(t_g)| >= e_g = |b_i(t_g) - p| - min(S g h, D)``, so every interval bound of obstacle
+    ``i`` is at least ``min_g (e_g + e_{g+1} - (S + w_i) h) / 2 - R_i``. Obstacles whose bound exceeds
+    the margin are left out; the others are written to ``act``. Returns (number kept, least bound of
+    those left out - ``inf`` if none): the caller folds that bound into every clearance it reports."""
+    N = R.shape[0]
+    n = 0
+    low = np.inf
+    for i in range(N):
+        lb = np.inf
+        e_prev = math.hypot(B[i, g0, 0] - px, B[i, g0, 1] - py)
+        for g in range(1, G):
+            e = math.hypot(B[i, g0 + g, 0] - px, B[i, g0 + g, 1] - py) - min(S * (g * h), D)
+            b = 0.5 * (e_prev + e - (S + w[i]) * h) - R[i]
+            e_prev = e
+            if b < lb:
+                lb = b
+                if lb <= margin:
+                    break
+        if lb > margin:
+            if lb < low:
+                low = lb
+        else:
+            act[n] = i
+            n += 1
+    return n, low
+
+
+@njit(cache=True, fastmath=False)
+def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, margin, B, g0, G, w, R,
+                 act, nact, prev, clr, has_ws, ws, rad):
+    """The moving phase of one path, with early exit: ``(fx, fy)`` for ``nfirst`` periods, ``(sx, sy)``
+    for ``k`` periods, then (``brake``) braking to rest. Robot time ``t_g = g h`` meets grid column
+    ``g0 + g``; obstacles ``act[:nact]`` only; ``clr`` the bound so far.
+
+    Returns ``(status, clr, fail_t, x, y, vx, vy, periods)``: status 0 = passed (``clr > margin``;
+    ``x, y, vx, vy`` the end state after ``periods``), 1 = a bound ``<= margin`` (``fail_t`` the start of
+    the failing interval, or of the period whose walls fail), 2 = the path needs more than ``G`` samples."""
+    h = dt / m
+    for ii in range(nact):
+        i = act[ii]
+        prev[i] = math.hypot(px - B[i, g0, 0], py - B[i, g0, 1])
+    g = 0
+    period = 0
+    xlo = px
+    xhi = px
+    ylo = py
+    yhi = py
+    sp_prev = math.hypot(vx, vy)
+    while True:
+        speed = math.hypot(vx, vy)
+        last = False
+        if period < nfirst:
+            ux = fx
+            uy = fy
+        elif period < nfirst + k:
+            ux = sx
+            uy = sy
+        elif brake and speed > 0.0:
+            c = min(a, speed / dt)
+            ux = -(c / speed) * vx
+            uy = -(c / speed) * vy
+            last = speed <= a * dt
+        else:
+            break
+        # the period's end state, exactly as zoh_step (rest snap; the last brake lands at rest)
+        npx = px + vx * dt + 0.5 * ux * dt * dt
+        npy = py + vy * dt + 0.5 * uy * dt * dt
+        nvx = vx + ux * dt
+        nvy = vy + uy * dt
+        if math.hypot(nvx, nvy) <= REST_SNAP * (math.hypot(vx, vy) + math.hypot(ux, uy) * dt) or last:
+            nvx = 0.0
+            nvy = 0.0
+        # samples inside the period, then its end
+        for sub in range(1, m + 1):
+            if sub < m:
+                tau = sub * h
+                qx = px + vx * tau + 0.5 * ux * (tau * tau)
+                qy = py + vy * tau + 0.5 * uy * (tau * tau)
+                sp = math.hypot(vx + ux * tau, vy + uy * tau)
+            else:
+                qx = npx
+                qy = npy
+                sp = math.hypot(nvx, nvy)
+            g += 1
+            if g >= G:
+                return 2, clr, 0.0, px, py, vx, vy, period
+            L = max(sp_prev, sp)
+            col = g0 + g
+            for ii in range(nact):
+                i = act[ii]
+                d = math.hypot(qx - B[i, col, 0], qy - B[i, col, 1])
+                bound = 0.5 * (prev[i] + d - (L + w[i]) * h) - R[i]
+                prev[i] = d
+                if bound < clr:
+                    clr = bound
+            if clr <= margin:
+                return 1, clr, period * dt + (sub - 1) * h, px, py, vx, vy, period
+            sp_prev = sp
+        # walls: extremes of the path so far (end points and each parabola's vertex)
+        if has_ws:
+            xlo = min(xlo, npx)
+            xhi = max(xhi, npx)
+            ylo = min(ylo, npy)
+            yhi = max(yhi, npy)
+            if ux != 0.0:
+                tv = -vx / ux
+                if 0.0 < tv < dt:
+                    x = px + vx * tv + 0.5 * ux * tv * tv
+                    xlo = min(xlo, x)
+                    xhi = max(xhi, x)
+            if uy != 0.0:
+                tv = -vy / uy
+                if 0.0 < tv < dt:
+                    y = py + vy * tv + 0.5 * uy * tv * tv
+                    ylo = min(ylo, y)
+                    yhi = max(yhi, y)
+            wc = min(xlo - rad - ws[0], ylo - rad - ws[1], ws[2] - xhi - rad, ws[3] - yhi - rad)
+            if wc < clr:
+                clr = wc
+            if clr <= margin:
+                return 1, clr, period * dt, px, py, vx, vy, period
+        px, py, vx, vy = npx, npy, nvx, nvy
+        period += 1
+    if has_ws and period == 0:
+        wc = min(px - rad - ws[0], py - rad - ws[1], ws[2] - px - rad, ws[3] - py - rad)
+        if wc < clr:
+            clr = wc
+        if clr <= margin:
+            return 1, clr, 0.0, px, py, vx, vy, period
+    return 0, clr, np.inf, px, py, vx, vy, period
+
+
+@njit(cache=True, fastmath=False)
+def _admitted(vx, vy, ux, uy, k, dt, vmax):
+    """Is ``e(j, k)`` in E(s): every swerve period-end speed ``<= v_max`` (the arithmetic of zoh_step)."""
+    if k == 0 or vmax <= 0.0:
+        return True
+    wx = vx
+    wy = vy
+    for _ in range(k):
+        nx = wx + ux * dt
+        ny = wy + uy * dt
+        if math.hypot(nx, ny) <= REST_SNAP * (math.hypot(wx, wy) + math.hypot(ux, uy) * dt):
+            nx = 0.0
+            ny = 0.0
+        wx = nx
+        wy = ny
+        if math.hypot(wx, wy) > vmax * (1.0 + SPEED_RTOL):
+            return False
+    return True
+
+
+@njit(cache=True, fastmath=False)
+def reach(speed, a, dt, vmax, kmax):
+    """Bounds (S, D) on the speed and the displacement of every maneuver of E(s) from a state of
+    ``speed``: swerve period ends are ``<= v_max`` (admission) or ``<= |v| + k a dt``; a speed is
+    convex on a period, so bounded by its ends; braking from ``S`` moves at most
+    ``S^2 / (2 a) + a dt^2 / 8`` (the last, partial-deceleration period adds at most ``a dt^2 / 8``
+    to the continuous stopping distance). Inflated by 1e-9 against rounding."""
+    S = speed + a * dt * kmax
+    if vmax > 0.0:
+        S = min(S, max(speed, vmax * (1.0 + SPEED_RTOL)))
+    D = S * dt * kmax + S * S / (2.0 * a) + a * dt * dt / 8.0
+    return S * (1.0 + 1e-9), D * (1.0 + 1e-9)
+
+
+@njit(cache=True, fastmath=False)
+def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0, w, R, has_ws, ws,
                  ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b,
                  latest=False):
-    """Return (index into order of the first certified maneuver or -1, its clearance, maneuvers evaluated).
+    """Return (index into order of the first certified maneuver or -1, its clearance, maneuvers evaluated)
+    for ``state`` at model time ``t0`` (grid column ``g0``; ``G`` samples from there bound every maneuver).
 
-    With ``latest``: evaluate every maneuver and return (index of the one whose bound fails
-    latest, that time - ``inf`` if certified -, count): the schemes' best-effort rule."""
+    The broad phase (:func:`cull`) runs once the first maneuver has failed (a warm-started check
+    usually needs no more). With ``latest``: evaluate every maneuver and return (index of the one
+    whose bound fails latest, that time - ``inf`` if certified -, count): the schemes' best-effort rule."""
     h = dt / m
     N = R.shape[0]
-    G = B.shape[1]
+    G = min(G, B.shape[1] - g0)
     prev = np.empty(N)
+    act = np.arange(N)
+    nact = N
+    low = np.inf
+    kmax = 0
+    for oi in range(order.shape[0]):
+        kmax = max(kmax, order[oi, 1])
+    S, D = reach(math.hypot(state[2], state[3]), a, dt, vmax, kmax)
+    culled = False
     best_i = -1
     best_t = -np.inf
     for oi in range(order.shape[0]):
-        fail_t = np.inf
+        if not culled and (oi > 0 or latest):
+            nact, low = cull(state[0], state[1], S, D, g0, G, B, w, R, margin, h, act)
+            culled = True
         j = order[oi, 0]
         k = order[oi, 1]
         ux_sw = a * units[j, 0]
         uy_sw = a * units[j, 1]
-        if k > 0 and vmax > 0.0:   # in E(s)? every swerve period-end speed <= v_max (same arithmetic)
-            wx = state[2]
-            wy = state[3]
-            admitted = True
-            for _ in range(k):
-                nx = wx + ux_sw * dt
-                ny = wy + uy_sw * dt
-                if math.hypot(nx, ny) <= REST_SNAP * (math.hypot(wx, wy) + math.hypot(ux_sw, uy_sw) * dt):
-                    nx = 0.0
-                    ny = 0.0
-                wx = nx
-                wy = ny
-                if math.hypot(wx, wy) > vmax * (1.0 + SPEED_RTOL):
-                    admitted = False
-                    break
-            if not admitted:
-                if latest and -np.inf > best_t:
-                    best_i = oi
-                continue
-        px = state[0]
-        py = state[1]
-        vx = state[2]
-        vy = state[3]
-        clr = np.inf
-        ok = True
-        g = 0
-        sp_prev = math.hypot(vx, vy)
-        for i in range(N):
-            prev[i] = math.hypot(px - B[i, 0, 0], py - B[i, 0, 1])
-        period = 0
-        xlo = px
-        xhi = px
-        ylo = py
-        yhi = py
-        while ok:
-            speed = math.hypot(vx, vy)
-            if period < k:
-                ux = ux_sw
-                uy = uy_sw
-                last = False
-            elif speed > 0.0:
-                c = min(a, speed / dt)
-                ux = -(c / speed) * vx
-                uy = -(c / speed) * vy
-                last = speed <= a * dt
-            else:
-                break
-            # the period's end state, exactly as zoh_step (rest snap; the last brake lands at rest)
-            npx = px + vx * dt + 0.5 * ux * dt * dt
-            npy = py + vy * dt + 0.5 * uy * dt * dt
-            nvx = vx + ux * dt
-            nvy = vy + uy * dt
-            if math.hypot(nvx, nvy) <= REST_SNAP * (math.hypot(vx, vy) + math.hypot(ux, uy) * dt) or last:
-                nvx = 0.0
-                nvy = 0.0
-            # samples inside the period, then its end
-            for sub in range(1, m + 1):
-                if sub < m:
-                    tau = sub * h
-                    qx = px + vx * tau + 0.5 * ux * (tau * tau)
-                    qy = py + vy * tau + 0.5 * uy * (tau * tau)
-                    sp = math.hypot(vx + ux * tau, vy + uy * tau)
-                else:
-                    qx = npx
-                    qy = npy
-                    sp = math.hypot(nvx, nvy)
-                g += 1
-                if g >= G:
-                    return -2, 0.0, oi   # grid too short (caller grows it)
-                L = max(sp_prev, sp)
-                for i in range(N):
-                    d = math.hypot(qx - B[i, g, 0], qy - B[i, g, 1])
-                    bound = 0.5 * (prev[i] + d - (L + w[i]) * h) - R[i]
-                    prev[i] = d
-                    if bound < clr:
-                        clr = bound
-                if clr <= margin:
-                    ok = False
-                    fail_t = period * dt + (sub - 1) * h   # the failing interval's start, as t = p dt + i h
-                    break
-                sp_prev = sp
-            if not ok:
-                break
-            # walls: extremes of this period (end points and the parabola's vertex)
-            if has_ws:
-                xlo = min(xlo, npx)
-                xhi = max(xhi, npx)
-                ylo = min(ylo, npy)
-                yhi = max(yhi, npy)
-                if ux != 0.0:
-                    tv = -vx / ux
-                    if 0.0 < tv < dt:
-                        x = px + vx * tv + 0.5 * ux * tv * tv
-                        xlo = min(xlo, x)
-                        xhi = max(xhi, x)
-                if uy != 0.0:
-                    tv = -vy / uy
-                    if 0.0 < tv < dt:
-                        y = py + vy * tv + 0.5 * uy * tv * tv
-                        ylo = min(ylo, y)
-                        yhi = max(yhi, y)
-                wc = min(xlo - rad - ws[0], ylo - rad - ws[1], ws[2] - xhi - rad, ws[3] - yhi - rad)
-                if wc < clr:
-                    clr = wc
-                if clr <= margin:
-                    ok = False
-                    fail_t = period * dt
-                    break
-            px, py, vx, vy = npx, npy, nvx, nvy
-            period += 1
-        if ok and has_ws and period == 0:
-            wc = min(px - rad - ws[0], py - rad - ws[1], ws[2] - px - rad, ws[3] - py - rad)
-            if wc < clr:
-                clr = wc
-            if clr <= margin:
-                ok = False
-                fail_t = 0.0
-        if ok:
-            rc = _rest_clearance(px, py, period * dt, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
-                                 box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+        if not _admitted(state[2], state[3], ux_sw, uy_sw, k, dt, vmax):
+            if latest and -np.inf > best_t:
+                best_i = oi
+            continue
+        status, clr, fail_t, px, py, vx, vy, period = moving_phase(
+            state[0], state[1], state[2], state[3], 0, 0.0, 0.0, k, ux_sw, uy_sw, True, a, dt, m, margin,
+            B, g0, G, w, R, act, nact, prev, low, has_ws, ws, rad)
+        if status == 2:
+            return -2, 0.0, oi   # grid too short (caller grows it)
+        if status == 0:
+            rc = _rest_clearance(px, py, t0 + period * dt, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_first,
+                                 seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
             if rc < clr:
                 clr = rc
             if clr > margin:
@@ -299,3 +373,52 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, w, R, has_
     if latest:
         return best_i, best_t, order.shape[0]
     return -1, -np.inf, order.shape[0]
+
+
+@njit(cache=True, fastmath=False)
+def first_admissible(state, controls, still, usable, a, dt, vmax, rad, m, margin, units, order, B, G, w, R,
+                     has_ws, ws, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta,
+                     seg_tb, seg_a, seg_b):
+    """ICS-AVOID's admissibility test over ``controls`` in their order (SPEC §6): the first ``u``
+    (with ``usable[u]``) whose transition bound during ``[0, dt]`` exceeds the margin - or, for a
+    resting robot staying at rest, whose exact window clearance ``still[u]`` does - and whose next
+    state, at model time ``dt``, is certified by some maneuver (:func:`check_kernel`).
+
+    Returns (control index or -1, maneuver index into ``order``, its clearance, transition clearance,
+    next states checked); (-2, ...) if the grid is too short."""
+    N = R.shape[0]
+    prev = np.empty(N)
+    act = np.arange(N)
+    checked = 0
+    for c in range(controls.shape[0]):
+        if not usable[c]:
+            continue
+        ux = controls[c, 0]
+        uy = controls[c, 1]
+        status, tc, ft, px, py, vx, vy, per = moving_phase(
+            state[0], state[1], state[2], state[3], 1, ux, uy, 0, 0.0, 0.0, False, a, dt, m, margin,
+            B, 0, m + 1, w, R, act, N, prev, np.inf, has_ws, ws, rad)
+        if status == 2:
+            return -2, -1, 0.0, 0.0, checked
+        if still[c] > tc:
+            tc = still[c]
+        if not tc > margin:
+            continue
+        # the next state, exactly as zoh_step
+        nx = state[0] + state[2] * dt + 0.5 * ux * dt * dt
+        ny = state[1] + state[3] * dt + 0.5 * uy * dt * dt
+        nvx = state[2] + ux * dt
+        nvy = state[3] + uy * dt
+        if math.hypot(nvx, nvy) <= REST_SNAP * (math.hypot(state[2], state[3]) + math.hypot(ux, uy) * dt):
+            nvx = 0.0
+            nvy = 0.0
+        s1 = np.array([nx, ny, nvx, nvy])
+        checked += 1
+        idx, clr, n = check_kernel(s1, a, dt, vmax, rad, m, margin, units, order, B, m, G, dt, w, R, has_ws, ws,
+                                   ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta,
+                                   seg_tb, seg_a, seg_b, False)
+        if idx == -2:
+            return -2, -1, 0.0, 0.0, checked
+        if idx >= 0:
+            return c, idx, clr, tc, checked
+    return -1, -1, -np.inf, -np.inf, checked

@@ -35,7 +35,7 @@ from . import _validate as V
 from .errors import InvalidInputError
 from .maneuvers import BrakingManeuvers, ManeuverPlan
 from .robot import PointMass
-from .world import LinearPrediction, PeriodicPrediction, SampledPrediction, WorldModel
+from .world import WorldModel
 
 __all__ = ["ICSChecker", "Verdict", "DEFAULT_MARGIN", "DEFAULT_SUBSTEPS"]
 
@@ -67,11 +67,12 @@ class Verdict:
 class _Frame:
     """Per-check data shared by all chunks: the sample grid and obstacle positions on it."""
 
-    times: np.ndarray        # (G,)
-    obs_pos: np.ndarray      # (N, G, 2)
+    times: np.ndarray        # (G,) sample times of a path, from its start
+    obs_pos: np.ndarray      # (N, G, 2) obstacle centres at model times t0 + times
     w: np.ndarray            # (N,)
     R: np.ndarray            # (N,) r_A + r_i
     pack: "_Pack | None"     # packed traces, or None to call each prediction
+    t0: float = 0.0          # model time of the path's start (a whole number of periods)
 
 
 @dataclass(frozen=True)
@@ -180,12 +181,19 @@ class ICSChecker:
         self._orders: dict = {}
 
     # -- public ----------------------------------------------------------
-    def check(self, state: object, world: WorldModel, hint: tuple[int, int] | None = None) -> Verdict:
-        """Is ``state`` in ICS_E under ``world``? A witness and its clearance if not."""
+    def check(self, state: object, world: WorldModel, hint: tuple[int, int] | None = None, *,
+              at_period: int = 0) -> Verdict:
+        """Is ``state`` in ICS_E under ``world``? A witness and its clearance if not.
+
+        ``at_period``: ``state`` is reached ``at_period`` control periods after the model's time
+        origin, i.e. at model time ``t0 = at_period dt``; the obstacles are taken from there on. This is
+        ``check(state, world.shifted(at_period * dt))`` without re-basing the predictions (the next
+        state of a decision is checked with ``at_period=1`` on the same model and its caches)."""
         s = self.robot.state(state)
         _check_world(world)
+        at = V.integer("at_period", at_period, minimum=0)
         if self.compiled:
-            v = self._check_compiled(s, world, hint)
+            v = self._check_compiled(s, world, hint, at=at)
             if v is not None:
                 return v
         plan = self.maneuvers.plan(self.robot, s)
@@ -195,7 +203,7 @@ class ICSChecker:
             if plan.admitted[h]:
                 order.remove(h)
                 order.insert(0, h)
-        frame = self._frame(world, int(plan.n_periods.max()))
+        frame = self._frame(world, int(plan.n_periods.max()), at)
         # the rest phase first, for every maneuver at once (cheap, and decisive for many):
         # a maneuver whose rest clearance is <= margin cannot be certified
         idx_all = np.array(order, dtype=int)
@@ -214,7 +222,7 @@ class ICSChecker:
                 return Verdict(False, tuple(int(x) for x in plan.ids[idx[best]]), float(clr[best]), done)
         return Verdict(True, None, float("-inf"), len(order))
 
-    def check_many(self, states: np.ndarray, world: WorldModel, batch: int = 1024) -> list[Verdict]:
+    def check_many(self, states: np.ndarray, world: WorldModel, batch: int = 1024, at_period: int = 0) -> list[Verdict]:
         """:meth:`check` for many states (C, 4) at once, vectorised across states and maneuvers
         (no early exit inside the batch; the witness is the best certified maneuver). No validation."""
         from .maneuvers import integrate
@@ -222,7 +230,7 @@ class ICSChecker:
         if C == 0:
             return []
         if self.compiled:   # one state at a time, with early exit, is faster compiled
-            out = [self._check_compiled(st, world, None) for st in states]
+            out = [self._check_compiled(st, world, None, at=at_period) for st in states]
             if all(v is not None for v in out):
                 return out  # type: ignore[return-value]
         fam = self.maneuvers
@@ -232,7 +240,7 @@ class ICSChecker:
         plan = integrate(self.robot, np.repeat(states, K, axis=0), np.tile(u_sw, (C, 1)), np.tile(ids[:, 1], C),
                          np.tile(ids, (C, 1)))
         plan.admitted[np.tile(ids[:, 1] == 0, C)] = True
-        frame = self._frame(world, int(plan.n_periods.max()))
+        frame = self._frame(world, int(plan.n_periods.max()), at_period)
         idx = np.nonzero(plan.admitted)[0]
         rest = self._rest(plan, idx, world, frame)
         keep = rest > self.margin
@@ -251,20 +259,9 @@ class ICSChecker:
                 out.append(Verdict(True, None, float("-inf"), K))
         return out
 
-    def _check_compiled(self, s: np.ndarray, world: WorldModel, hint, latest: bool = False):
-        """The compiled engine (:mod:`safety._kernel`); None when the world cannot be packed.
-        With ``latest``: the latest first-failure time over E(s) (``inf`` if certified) instead of a Verdict."""
-        from ._kernel import check_kernel
-        fam, robot = self.maneuvers, self.robot
-        h = None if hint is None else fam.validate(hint)
-        order = self._orders.get(h)
-        if order is None:
-            ids = fam.maneuvers
-            order = np.array(ids if h is None else [h] + [m for m in ids if m != h], dtype=np.int64)
-            self._orders[h] = order
-        a, dt = robot.a_max, robot.dt
-        # periods a maneuver may need: k swerves, then the brake from at most |v| + k a dt
-        periods = fam.swerve_steps + int(np.ceil((float(np.hypot(s[2], s[3])) + a * dt * fam.swerve_steps) / (a * dt))) + 2
+    def _compiled_world(self, world: WorldModel, periods: int) -> tuple | None:
+        """What the compiled engine needs of ``world`` with a grid of at least ``periods`` periods:
+        ``(B, w, R, has_ws, ws, trace data)`` (cached per model), or None when it cannot be packed."""
         frame = self._frame(world, periods)
         pack = frame.pack
         if pack is None and world.obstacles:
@@ -281,19 +278,50 @@ class ICSChecker:
                 hi = np.zeros((N, 2))
                 first[pack.owners], count[pack.owners] = pack.starts, pack.counts
                 lo[pack.owners], hi[pack.owners] = pack.box_lo, pack.box_hi
-                kd = (pack.ray_t, pack.ray_o, pack.ray_v, ray_dir, first, count, lo, hi,
-                      pack.ta, pack.tb, pack.a, pack.b)
+                trace = (pack.ray_t, pack.ray_o, pack.ray_v, ray_dir, first, count, lo, hi,
+                         pack.ta, pack.tb, pack.a, pack.b)
             else:
                 z2 = np.zeros((0, 2))
                 zi = np.zeros(0, np.int64)
-                kd = (np.zeros(0), z2, z2, z2, zi, zi, z2, z2, np.zeros(0), np.zeros(0), z2, z2)
+                trace = (np.zeros(0), z2, z2, z2, zi, zi, z2, z2, np.zeros(0), np.zeros(0), z2, z2)
+            ws = world.workspace
+            wsa = np.array([ws.xmin, ws.ymin, ws.xmax, ws.ymax]) if ws is not None else np.zeros(4)
+            kd = (ws is not None, wsa, trace)
             world._cache["kernel"] = kd
-        ws = world.workspace
-        wsa = np.array([ws.xmin, ws.ymin, ws.xmax, ws.ymax]) if ws is not None else np.zeros(4)
-        B = world._cache[("grid", dt, self.substeps)][2]
+        B = world._cache[("grid", self.robot.dt, self.substeps)][2]
+        return (B, frame.w, frame.R) + kd
+
+    def _periods(self, speed: float) -> int:
+        """Periods any maneuver of E(s) may need from a state of ``speed``: k swerves, then the
+        brake from at most ``speed + k a dt`` (+2 for rounding)."""
+        fam, a, dt = self.maneuvers, self.robot.a_max, self.robot.dt
+        return fam.swerve_steps + int(np.ceil((speed + a * dt * fam.swerve_steps) / (a * dt))) + 2
+
+    def _order(self, hint) -> np.ndarray:
+        fam = self.maneuvers
+        h = None if hint is None else fam.validate(hint)
+        order = self._orders.get(h)
+        if order is None:
+            ids = fam.maneuvers
+            order = np.array(ids if h is None else [h] + [m for m in ids if m != h], dtype=np.int64)
+            self._orders[h] = order
+        return order
+
+    def _check_compiled(self, s: np.ndarray, world: WorldModel, hint, latest: bool = False, at: int = 0):
+        """The compiled engine (:mod:`safety._kernel`); None when the world cannot be packed.
+        With ``latest``: the latest first-failure time over E(s) (``inf`` if certified) instead of a Verdict."""
+        from ._kernel import check_kernel
+        fam, robot = self.maneuvers, self.robot
+        order = self._order(hint)
+        periods = self._periods(float(np.hypot(s[2], s[3])))
+        cw = self._compiled_world(world, periods + at)
+        if cw is None:
+            return None
+        B, w, R, has_ws, wsa, trace = cw
+        m = self.substeps
         vmax = -1.0 if robot.v_max is None else robot.v_max
-        idx, clr, n = check_kernel(s, a, dt, vmax, robot.radius, self.substeps, self.margin, fam._units,  # type: ignore[attr-defined]
-                                   order, B, frame.w, frame.R, ws is not None, wsa, *kd, latest)
+        idx, clr, n = check_kernel(s, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin, fam._units,  # type: ignore[attr-defined]
+                                   order, B, at * m, periods * m + 1, at * robot.dt, w, R, has_ws, wsa, *trace, latest)
         if idx == -2:  # pragma: no cover - the period bound above is generous
             return None
         if latest:
@@ -302,6 +330,47 @@ class ICSChecker:
             return Verdict(True, None, float("-inf"), int(n))
         j, k = int(order[idx, 0]), int(order[idx, 1])
         return Verdict(False, (0, 0) if k == 0 else (j, k), float(clr), int(n))
+
+    def first_admissible(self, state: np.ndarray, controls: np.ndarray, world: WorldModel,
+                         hint: tuple[int, int] | None = None) -> tuple[int, Verdict | None, float, int] | None:
+        """The first of ``controls`` (in order) that is admissible from ``state``: next speed
+        ``<= v_max``, transition certified (:meth:`transition_clearance`), next state outside ICS_E
+        at model time ``dt`` (:meth:`check` with ``at_period=1``; ``hint`` tried first). One compiled
+        call for the whole scan. Returns ``(index, verdict of the next state, transition clearance,
+        next states checked)`` - index -1 when none is admissible -, or None when the compiled engine
+        cannot take ``world``. No validation (a hot path of the schemes)."""
+        if not self.compiled:
+            return None
+        from ._kernel import first_admissible
+        robot = self.robot
+        v1 = state[2:][None, :] + controls * robot.dt
+        sp1 = np.hypot(v1[:, 0], v1[:, 1])
+        usable = sp1 <= (np.inf if robot.v_max is None else robot.v_max * (1 + 1e-9))
+        if not usable.any():
+            return -1, None, float("-inf"), 0
+        still = np.full(controls.shape[0], -np.inf)
+        if state[2] == 0.0 and state[3] == 0.0:
+            rest = np.all(controls == 0.0, axis=1)
+            if rest.any():
+                still[rest] = stationary_clearance(robot, state[:2], world, robot.dt)
+        periods = self._periods(float(sp1[usable].max()))
+        cw = self._compiled_world(world, periods + 1)
+        if cw is None:
+            return None
+        B, w, R, has_ws, wsa, trace = cw
+        order = self._order(hint)
+        m = self.substeps
+        vmax = -1.0 if robot.v_max is None else robot.v_max
+        c, oi, clr, tc, n = first_admissible(np.asarray(state, float), np.ascontiguousarray(controls, float), still, usable,
+                                             robot.a_max, robot.dt, vmax, robot.radius, m, self.margin,
+                                             self.maneuvers._units, order, B, periods * m + 1, w, R,  # type: ignore[attr-defined]
+                                             has_ws, wsa, *trace)
+        if c == -2:  # pragma: no cover - the period bound is generous
+            return None
+        if c < 0:
+            return -1, None, float("-inf"), int(n)
+        j, k = int(order[oi, 0]), int(order[oi, 1])
+        return int(c), Verdict(False, (0, 0) if k == 0 else (j, k), float(clr), int(oi) + 1), float(tc), int(n)
 
     def maneuver_clearance(self, state: object, maneuver: tuple[int, int], world: WorldModel) -> float:
         """The clearance lower bound ``c(e)`` of one maneuver (``-inf`` if not in E(s))."""
@@ -416,13 +485,13 @@ class ICSChecker:
                              one.admitted, one.starts[1, :, :2].copy())
         t_tr = self.failure_times(first, world, rest=False)
         states1 = np.array([robot.step(state, u) for u in controls])
-        w1 = world.shifted(robot.dt)
         late = None
         if self.compiled:
-            got = [self._check_compiled(st, w1, None, latest=True) for st in states1]
+            got = [self._check_compiled(st, world, None, latest=True, at=1) for st in states1]
             if all(g is not None for g in got):
                 late = np.array(got, float)
         if late is None:
+            w1 = world.shifted(robot.dt)
             rows = integrate(robot, np.repeat(states1, len(ids), axis=0), np.tile(u_sw, (C, 1)), np.tile(ids[:, 1], C))
             ok = rows.admitted | np.tile(ids[:, 1] == 0, C)
             late = np.where(ok, self.failure_times(rows, w1), -np.inf).reshape(C, -1).max(axis=1)
@@ -435,22 +504,18 @@ class ICSChecker:
         return self.maneuvers.kernel(self.robot, state)
 
     # -- engine -----------------------------------------------------------
-    def _frame(self, world: WorldModel, periods: int) -> _Frame:
-        """Obstacle positions on the grid ``t = p dt + i h`` (cached per model, grown as needed)."""
+    def _frame(self, world: WorldModel, periods: int, at: int = 0) -> _Frame:
+        """Obstacle positions on the grid ``t = p dt + i h`` (cached per model, grown as needed), for
+        paths of ``periods`` periods starting at model time ``at dt`` (grid column ``at m``)."""
         m, dt = self.substeps, self.robot.dt
         key = ("grid", dt, m)
         cached = world._cache.get(key)
-        if cached is None or cached[0] < periods:
-            P = max(periods, 2 * cached[0] if cached else 32)
+        if cached is None or cached[0] < periods + at:
+            P = max(periods + at, 2 * cached[0] if cached else 32)
             h = dt / m
             t = np.append((np.arange(P)[:, None] * dt + np.arange(m)[None, :] * h).ravel(), P * dt)
             obs = world.obstacles
-            motion = _motion(world)
-            if motion is not None:   # the built-in kinds, compiled (same values as ``positions``)
-                from ._kernel import grid_positions
-                pos = grid_positions(t, *motion)
-            else:
-                pos = np.stack([o.positions(t) for o in obs]) if obs else np.zeros((0, t.shape[0], 2))
+            pos = world.centres(t)
             w = np.array([o.speed_bound for o in obs], dtype=float)
             rad = np.array([o.radius for o in obs], dtype=float)
             if "pack" not in world._cache:
@@ -459,7 +524,7 @@ class ICSChecker:
             world._cache[key] = cached
         P, t, pos, w, rad = cached
         G = periods * m + 1
-        return _Frame(t[:G], pos[:, :G], w, self.robot.radius + rad, world._cache["pack"])
+        return _Frame(t[:G], pos[:, at * m: at * m + G], w, self.robot.radius + rad, world._cache["pack"], at * dt)
 
     def _clearances(self, plan: ManeuverPlan, idx: np.ndarray, world: WorldModel, frame: _Frame,
                     rest: bool = True) -> np.ndarray:
@@ -521,7 +586,7 @@ class ICSChecker:
         if not world.obstacles or not len(idx):
             return np.full(len(idx), np.inf)
         stops = plan.stops[idx]
-        t_stop = (plan.n_periods[idx] * self.robot.dt).astype(float)
+        t_stop = frame.t0 + (plan.n_periods[idx] * self.robot.dt).astype(float)
         if frame.pack is not None:
             d = frame.pack.rest_distances(stops, t_stop, frame.R + self.margin)
         else:
@@ -548,40 +613,6 @@ class ICSChecker:
             hi = np.maximum(hi, x.max(axis=0))
         return np.minimum.reduce([lo[:, 0] - r - ws.xmin, lo[:, 1] - r - ws.ymin,
                                   ws.xmax - hi[:, 0] - r, ws.ymax - hi[:, 1] - r])
-
-
-def _motion(world: WorldModel) -> tuple | None:
-    """The motion of every obstacle as flat arrays for :func:`safety._kernel.grid_positions`, or
-    ``None`` when some prediction is not one of the built-in kinds (exact types: a subclass may
-    override ``positions``)."""
-    obs = world.obstacles
-    N = len(obs)
-    kind = np.zeros(N, np.int64)
-    count = np.zeros(N, np.int64)
-    par = np.zeros((N, 5))
-    knots, vals = [], []
-    for i, o in enumerate(obs):
-        tp = type(o)
-        if tp is LinearPrediction:
-            par[i, 1:3], par[i, 3:5] = o.position0, o.velocity
-            continue
-        if tp is SampledPrediction:
-            kind[i] = 1
-            par[i, 0], par[i, 1:3], par[i, 3:5] = o.times[-1], o.samples[-1], o.tail_velocity
-            knots.append(o.times)
-            vals.append(o.samples)
-        elif tp is PeriodicPrediction:
-            kind[i] = 2
-            par[i, :3] = o.phase, o.speed, o.length
-            knots.append(o._cum)  # type: ignore[attr-defined]
-            vals.append(o._closed)  # type: ignore[attr-defined]
-        else:
-            return None
-        count[i] = knots[-1].shape[0]
-    first = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
-    xp = np.concatenate(knots) if knots else np.zeros(0)
-    fp = np.concatenate(vals) if vals else np.zeros((0, 2))
-    return kind, first, count, xp, np.ascontiguousarray(fp[:, 0]), np.ascontiguousarray(fp[:, 1]), par
 
 
 def stationary_clearance(robot: PointMass, point: np.ndarray, world: WorldModel, T: float) -> float:

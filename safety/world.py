@@ -436,6 +436,21 @@ class WorldModel:
         object.__setattr__(self, "_digest", [])
         object.__setattr__(self, "_cache", {})  # the fast engine's per-model data (never semantic)
 
+    def centres(self, times: object) -> np.ndarray:
+        """Every obstacle's centre at ``times`` (shape (G,), each >= 0): shape (N, G, 2). The built-in
+        prediction kinds are evaluated in one compiled pass with exactly the values of their
+        ``positions`` (bit for bit); any other kind by its own ``positions``."""
+        t = np.ascontiguousarray(times, dtype=float).reshape(-1)
+        if "motion" not in self._cache:
+            self._cache["motion"] = _motion(self)
+        motion = self._cache["motion"]
+        if motion is not None:
+            from ._kernel import grid_positions
+            return grid_positions(t, *motion)
+        if not self.obstacles:
+            return np.zeros((0, t.shape[0], 2))
+        return np.stack([o.positions(t) for o in self.obstacles])
+
     def shifted(self, dt: float) -> "WorldModel":
         """The same predicted motion seen from ``t0 + dt`` (a time-consistent next model)."""
         return WorldModel([o.shifted(dt) for o in self.obstacles], self.workspace)
@@ -482,6 +497,40 @@ class WorldModel:
                   "workspace": None if self.workspace is None else self.workspace.to_dict()})
             self._digest.append(h.hexdigest())
         return self._digest[0]
+
+
+def _motion(world: "WorldModel") -> tuple | None:
+    """The motion of every obstacle as flat arrays for :func:`safety._kernel.grid_positions`, or
+    ``None`` when some prediction is not one of the built-in kinds (exact types: a subclass may
+    override ``positions``)."""
+    obs = world.obstacles
+    N = len(obs)
+    kind = np.zeros(N, np.int64)
+    count = np.zeros(N, np.int64)
+    par = np.zeros((N, 5))
+    knots, vals = [], []
+    for i, o in enumerate(obs):
+        tp = type(o)
+        if tp is LinearPrediction:
+            par[i, 1:3], par[i, 3:5] = o.position0, o.velocity
+            continue
+        if tp is SampledPrediction:
+            kind[i] = 1
+            par[i, 0], par[i, 1:3], par[i, 3:5] = o.times[-1], o.samples[-1], o.tail_velocity
+            knots.append(o.times)
+            vals.append(o.samples)
+        elif tp is PeriodicPrediction:
+            kind[i] = 2
+            par[i, :3] = o.phase, o.speed, o.length
+            knots.append(o._cum)  # type: ignore[attr-defined]
+            vals.append(o._closed)  # type: ignore[attr-defined]
+        else:
+            return None
+        count[i] = knots[-1].shape[0]
+    first = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
+    xp = np.concatenate(knots) if knots else np.zeros(0)
+    fp = np.concatenate(vals) if vals else np.zeros((0, 2))
+    return kind, first, count, xp, np.ascontiguousarray(fp[:, 0]), np.ascontiguousarray(fp[:, 1]), par
 
 
 def _raw(o: Prediction) -> dict:

@@ -3,14 +3,18 @@
 Candidates: the shared sampled controls **plus** ``Kernel(s)`` (SPEC §6). A
 control ``u`` is admissible if the transition ``s -> s' = step(s, u)`` is
 certified collision-free and ``s'`` is not in ``ICS_E`` under the model seen
-from ``t0 + dt`` (``world.shifted(dt)``): the scheme reasons over an infinite
+from ``t0 + dt`` (the same model from time ``dt``: ``check(..., at_period=1)``, which
+is ``world.shifted(dt)`` without re-basing): the scheme reasons over an infinite
 horizon. Candidates are tried in objective order and the first admissible one
 is taken; by the kernel theorem some candidate is admissible whenever ``s`` is
 outside ``ICS_E`` and the model is time-consistent.
 
-Speed-ups that keep the meaning: all transitions are checked at once; each ICS
-check runs compiled with early exit (:mod:`safety._kernel`) and tries the tail of
-the last witness first (warm start).
+Speed-ups that keep the meaning: the whole scan - transitions and next-state
+checks, candidate after candidate - is one compiled call
+(:meth:`safety.ICSChecker.first_admissible`); each ICS check exits at its first
+certified maneuver, tries the tail of the last witness first (warm start), and
+after a failed first maneuver leaves out obstacles no maneuver can come near
+(broad phase, T8).
 
 Fallback (nothing admissible): the kernel control whose first predicted
 collision comes latest: the first failing time of its transition if that
@@ -34,9 +38,9 @@ class ICSAvoid(Scheme):
     name = "ICS-AVOID"
 
     def __init__(self, robot: PointMass, maneuvers: BrakingManeuvers | None = None, *,
-                 substeps: int = 4, margin: float = DEFAULT_MARGIN, **kw):
+                 substeps: int = 4, margin: float = DEFAULT_MARGIN, compiled: bool = True, **kw):
         super().__init__(robot, **kw)
-        self.checker = ICSChecker(robot, maneuvers, substeps=substeps, margin=margin)
+        self.checker = ICSChecker(robot, maneuvers, substeps=substeps, margin=margin, compiled=compiled)
         self._hint: tuple[int, int] | None = None
 
     def reset(self) -> None:
@@ -47,22 +51,34 @@ class ICSAvoid(Scheme):
         robot, checker = self.robot, self.checker
         kernel = checker.kernel(s)
         cands = self.ordered(s, g, kernel)
+        got = checker.first_admissible(s, cands, world, hint=self._hint)
+        if got is not None:
+            i, verdict, tci, evaluated = got
+            if i >= 0:
+                self._hint = checker.maneuvers.tail(verdict.witness)  # type: ignore[arg-type, union-attr]
+                return Decision(cands[i].copy(), True, len(cands), evaluated, min(tci, verdict.clearance),  # type: ignore[union-attr]
+                                verdict.witness)  # type: ignore[union-attr]
+            return self._fallback(s, kernel, world, len(cands), evaluated)
+        # the same scan in Python (a world the compiled engine cannot take)
         tc = checker.transitions_clearance(s, cands, world)
         v1 = s[2:][None, :] + cands * robot.dt
         speed_ok = np.hypot(*v1.T) <= (np.inf if robot.v_max is None else robot.v_max * (1 + 1e-9))
         valid = (tc > checker.margin) & speed_ok
-        w1 = world.shifted(robot.dt)
         evaluated = 0
         for i in np.nonzero(valid)[0]:
             evaluated += 1
-            verdict = checker.check(robot.step(s, cands[i]), w1, hint=self._hint)
+            verdict = checker.check(robot.step(s, cands[i]), world, hint=self._hint, at_period=1)
             if not verdict.is_ics:
                 self._hint = checker.maneuvers.tail(verdict.witness)  # type: ignore[arg-type]
                 return Decision(cands[i].copy(), True, len(cands), evaluated, min(float(tc[i]), verdict.clearance),
                                 verdict.witness)
-        # best effort: the kernel control whose first predicted collision comes latest
+        return self._fallback(s, kernel, world, len(cands), evaluated)
+
+    def _fallback(self, s: np.ndarray, kernel: np.ndarray, world: WorldModel, n: int, evaluated: int) -> Decision:
+        """Best effort: the kernel control whose first predicted collision comes latest."""
+        checker = self.checker
         k = checker.latest_collision(s, kernel, world)
         self._hint = None
         u = kernel[k].copy()
-        return Decision(u, False, len(cands), evaluated + len(kernel),
+        return Decision(u, False, n, evaluated + len(kernel),
                         float(checker.transitions_clearance(s, u[None, :], world)[0]))

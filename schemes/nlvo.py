@@ -15,6 +15,9 @@ the exact end point of the straight segment.
 
 Fallback (nothing admissible): the velocity whose first collision within ``t_H``
 comes latest (ties: the larger clearance bound).
+
+The scan runs compiled (:func:`schemes._kernels.nlvo_scan`: same arithmetic, stops at the
+first admissible velocity); the vectorised code decides when nothing is admissible.
 """
 
 from __future__ import annotations
@@ -36,20 +39,25 @@ class NLVO(Scheme):
     name = "NLVO"
 
     def __init__(self, robot: PointMass, t_horizon: float = 5.0, *, step: float | None = None,
-                 margin: float = DEFAULT_MARGIN, **kw):
+                 margin: float = DEFAULT_MARGIN, compiled: bool = True, **kw):
         super().__init__(robot, **kw)
         self.t_horizon = V.real("t_horizon", t_horizon, positive=True)
         self.h = V.real("step", robot.dt / 4 if step is None else step, positive=True)
         self.margin = margin
+        #: scan compiled (:func:`schemes._kernels.nlvo_scan`); the vectorised code decides when nothing is admissible
+        self.compiled = bool(compiled)
 
     def velocity_clearances(self, state: np.ndarray, velocities: np.ndarray, world: WorldModel) -> np.ndarray:
         """Clearance lower bound of ``p + v t``, ``t in [0, t_H]``, for each row of ``velocities``."""
         return self._check(state, velocities, world)[0]
 
+    def _times(self) -> np.ndarray:
+        n = max(1, math.ceil(self.t_horizon / self.h - 1e-9))
+        return np.minimum(np.arange(n + 1) * self.h, self.t_horizon)
+
     def _check(self, state: np.ndarray, velocities: np.ndarray, world: WorldModel) -> tuple[np.ndarray, np.ndarray]:
         """(clearance bounds, earliest time each bound fails or inf)."""
-        n = max(1, math.ceil(self.t_horizon / self.h - 1e-9))
-        t = np.minimum(np.arange(n + 1) * self.h, self.t_horizon)
+        t = self._times()
         hs = np.diff(t)
         p = state[:2]
         pos = p[None, None, :] + velocities[:, None, :] * t[None, :, None]          # (C, G, 2)
@@ -86,7 +94,20 @@ class NLVO(Scheme):
     def decide(self, state: object, goal: object, world: WorldModel) -> Decision:
         s, g = self._inputs(state, goal, world)
         cands = self.ordered(s, g)
-        clr, late = self._check(s, s[2:][None, :] + cands * self.robot.dt, world)
+        vel = s[2:][None, :] + cands * self.robot.dt
+        if self.compiled:
+            from ._kernels import nlvo_scan
+            t = self._times()
+            r = self.robot.radius
+            ws = world.workspace
+            wsa = np.array([ws.xmin, ws.ymin, ws.xmax, ws.ymax]) if ws is not None else np.zeros(4)
+            w = np.array([o.speed_bound for o in world.obstacles], dtype=float)
+            R = np.array([r + o.radius for o in world.obstacles], dtype=float)
+            i, clr = nlvo_scan(np.ascontiguousarray(s[:2]), np.ascontiguousarray(vel), t, world.centres(t), w, R,
+                               ws is not None, wsa, r, self.margin)
+            if i >= 0:
+                return Decision(cands[i].copy(), True, len(cands), int(i) + 1, float(clr))
+        clr, late = self._check(s, vel, world)
         ok = np.nonzero(clr > self.margin)[0]
         if len(ok):
             i = int(ok[0])

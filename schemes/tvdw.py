@@ -11,6 +11,9 @@ continuous-time bound (SPEC §5) truncated at the stop.
 
 Fallback (nothing admissible): the candidate whose first collision within the
 look-ahead comes latest (ties: the larger clearance bound).
+
+The scan runs compiled (:func:`schemes._kernels.tvdw_scan`: same arithmetic, stops at the
+first admissible candidate); the vectorised code below decides when nothing is admissible.
 """
 
 from __future__ import annotations
@@ -28,13 +31,26 @@ __all__ = ["TVDW"]
 class TVDW(Scheme):
     name = "TVDW"
 
-    def __init__(self, robot: PointMass, *, substeps: int = 4, **kw):
+    def __init__(self, robot: PointMass, *, substeps: int = 4, compiled: bool = True, **kw):
         super().__init__(robot, **kw)
-        self.checker = ICSChecker(robot, BrakingManeuvers(1, 0), substeps=substeps)
+        self.checker = ICSChecker(robot, BrakingManeuvers(1, 0), substeps=substeps, compiled=compiled)
 
     def decide(self, state: object, goal: object, world: WorldModel) -> Decision:
         s, g = self._inputs(state, goal, world)
         cands = self.ordered(s, g)
+        robot, checker = self.robot, self.checker
+        if checker.compiled:
+            from ._kernels import tvdw_scan
+            adt = robot.a_max * robot.dt
+            periods = 1 + int(np.ceil((float(np.hypot(s[2], s[3])) + adt) / adt)) + 2
+            cw = checker._compiled_world(world, periods)
+            if cw is not None:
+                B, w, R, has_ws, wsa, _ = cw
+                i, clr, n = tvdw_scan(s, np.ascontiguousarray(cands), robot.a_max, robot.dt, robot.radius,
+                                      checker.substeps, checker.margin, B, periods * checker.substeps + 1, w, R,
+                                      has_ws, wsa)
+                if i >= 0:
+                    return Decision(cands[i].copy(), True, len(cands), int(n), float(clr))
         plan = integrate(self.robot, s, cands, np.ones(len(cands), dtype=int))
         clr = self.checker.plan_clearances(plan, world, rest=False)
         ok = np.nonzero(clr > self.checker.margin)[0]

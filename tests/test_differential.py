@@ -12,16 +12,18 @@ from proofs import ReferenceChecker
 from safety import strategies as sst
 
 
-def _agree(robot, fam, world, s, hint=None, substeps=4):
-    """Both fast engines - compiled (safety._kernel) and vectorised numpy - against the reference."""
+def _agree(robot, fam, world, s, hint=None, substeps=4, at=0):
+    """Both fast engines - compiled (safety._kernel, with its broad phase and early exit) and
+    vectorised numpy - against the reference, for ``s`` reached at model time ``at dt``."""
     ref = ReferenceChecker(robot, fam, substeps=substeps)
-    b = ref.check(s, world)
+    t0 = at * robot.dt
+    b = ref.check(s, world, t0=t0)
     for compiled in (True, False):
         fast = S.ICSChecker(robot, fam, substeps=substeps, compiled=compiled)
-        a = fast.check(s, world, hint=hint)
+        a = fast.check(s, world, hint=hint, at_period=at)
         assert a.is_ics == b.is_ics, (compiled, s, a, b)
         if not a.is_ics:
-            c = ref.maneuver_clearance(s, a.witness, world)
+            c = ref.maneuver_clearance(s, a.witness, world, t0)
             assert c > ref.margin
             assert a.clearance <= c + 1e-9
     return a
@@ -33,7 +35,24 @@ def test_fast_equals_reference(robot, world, data):
     fam = S.BrakingManeuvers(data.draw(st.integers(1, 16)), data.draw(st.integers(0, 6)))
     s = data.draw(sst.states(robot, world))
     hint = data.draw(st.none() | st.sampled_from(fam.maneuvers))
-    _agree(robot, fam, world, s, hint, substeps=data.draw(st.integers(1, 6)))
+    _agree(robot, fam, world, s, hint, substeps=data.draw(st.integers(1, 6)), at=data.draw(st.integers(0, 3)))
+
+
+@settings(max_examples=200)
+@given(sst.robots(), sst.worlds(max_obstacles=5, max_speed=8.0), st.data())
+def test_a_later_start_is_the_shifted_model(robot, world, data):
+    """check(s, world, at_period=n) answers check(s, world.shifted(n dt)) - the same question
+    without re-basing the predictions - in both engines."""
+    fam = S.BrakingManeuvers(data.draw(st.integers(1, 12)), data.draw(st.integers(0, 5)))
+    s = data.draw(sst.states(robot, world))
+    n = data.draw(st.integers(1, 4))
+    shifted = world.shifted(n * robot.dt)
+    for compiled in (True, False):
+        fast = S.ICSChecker(robot, fam, compiled=compiled)
+        a, b = fast.check(s, world, at_period=n), fast.check(s, shifted)
+        assert a.is_ics == b.is_ics
+        if not a.is_ics:
+            assert ReferenceChecker(robot, fam).maneuver_clearance(s, a.witness, shifted) > fast.margin
 
 
 def test_fast_equals_reference_on_many_benchmark_like_states():
@@ -60,7 +79,7 @@ def test_fast_equals_reference_on_many_benchmark_like_states():
             c = obs[rng.integers(len(obs))].position(0.0) + rng.normal(0, 3, 2)
             ang = rng.uniform(0, 2 * np.pi)
             s = np.array([*c, *(rng.uniform(0, 5) * np.array([np.cos(ang), np.sin(ang)]))])
-            ics += _agree(robot, fam, world, s).is_ics
+            ics += _agree(robot, fam, world, s, at=int(rng.integers(0, 3))).is_ics
     assert 0 < ics < 2000  # both kinds of verdict were exercised
 
 

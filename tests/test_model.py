@@ -63,24 +63,23 @@ def test_shifted_prediction_is_the_same_motion(pred, dt, ts):
 
 
 @given(sst.worlds(max_obstacles=6), st.lists(st.floats(0, 40), min_size=1, max_size=30))
-def test_compiled_grid_evaluation_is_each_predictions_own_bit_for_bit(world, ts):
-    """The fast engine evaluates built-in predictions on its grid in compiled code
-    (:func:`safety._kernel.grid_positions`); it must give exactly what ``positions`` gives."""
-    from safety._kernel import grid_positions
-    from safety.checker import _motion
+def test_compiled_centres_are_each_predictions_own_positions_bit_for_bit(world, ts):
+    """``WorldModel.centres`` evaluates the built-in kinds in compiled code (the fast engine's grid);
+    it must give exactly what each prediction's ``positions`` gives."""
     t = np.sort(np.array(ts))
-    got = grid_positions(t, *_motion(world))
     want = np.stack([o.positions(t) for o in world.obstacles]) if world.obstacles else np.zeros((0, len(t), 2))
-    assert np.array_equal(got, want)
+    assert np.array_equal(world.centres(t), want)
+    assert world._cache["motion"] is not None         # the compiled path was taken
 
 
 def test_a_subclassed_prediction_is_evaluated_by_its_own_method():
-    from safety.checker import _motion
-
     class Wobbly(S.LinearPrediction):
         def positions(self, times):
             return super().positions(times) + 0.1
-    assert _motion(S.WorldModel([Wobbly([0, 0], [1, 0], 1.0)])) is None
+    w = S.WorldModel([Wobbly([0, 0], [1, 0], 1.0), S.LinearPrediction([0, 0], [1, 0], 1.0)])
+    c = w.centres(np.array([0.0, 1.0]))
+    assert w._cache["motion"] is None                 # not the compiled path
+    assert np.array_equal(c[0], c[1] + 0.1)
 
 
 @given(sst.predictions(), st.tuples(st.floats(-5, 25), st.floats(-5, 25)), st.floats(0, 8))

@@ -39,6 +39,26 @@ def test_ics_avoid_finds_an_admissible_control_from_every_non_ics_state(robot, d
     assert ref.maneuver_clearance(s1, d.witness, w1) > ref.margin
 
 
+# ------------------------------------------------------------------ compiled scans = their vectorised definitions
+@settings(max_examples=150)
+@given(sst.robots(v_max=(1.0, 6.0), allow_no_cap=False), st.data())
+def test_compiled_scans_decide_as_the_vectorised_schemes(robot, data):
+    """Each scheme's compiled scan (first admissible candidate, early exits, broad phase) takes the
+    decision of its plain vectorised code, on random worlds and states."""
+    world = data.draw(sst.worlds(max_obstacles=5, max_speed=robot.v_max))
+    s = data.draw(sst.states(robot, world))
+    goal = np.array(data.draw(st.tuples(st.floats(0, 20), st.floats(0, 20))))
+    fam = S.BrakingManeuvers(data.draw(st.integers(4, 16)), data.draw(st.integers(1, 6)))
+    t_h = data.draw(st.floats(0.3, 4.0))
+    for make in (lambda c: schemes.TVDW(robot, compiled=c), lambda c: schemes.NLVO(robot, t_h, compiled=c),
+                 lambda c: schemes.ICSAvoid(robot, fam, compiled=c)):
+        fast, plain = make(True).decide(s, goal, world), make(False).decide(s, goal, world)
+        assert fast.admissible == plain.admissible
+        assert np.array_equal(fast.control, plain.control), (fast, plain)
+        if fast.admissible:
+            assert fast.clearance > 1e-6 and plain.clearance > 1e-6
+
+
 # ------------------------------------------------------------------ motion safety in closed loop (corollary)
 def _random_world(rng, n, size, kinds=("linear", "periodic")):
     obs = []

@@ -1,0 +1,82 @@
+"""Compiled admissibility scans of TVDW and NLVO (numba): the arithmetic of their vectorised
+definitions (``schemes/tvdw.py``, ``schemes/nlvo.py``), candidate after candidate in objective
+order, stopping at the first admissible one. A scheme falls back to the vectorised code when no
+candidate is admissible (its best-effort rule needs every candidate's failure time) or when the
+compiled engine cannot take the world; ``tests/test_schemes.py`` checks both give the same decision.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from safety._kernel import cull, moving_phase, reach
+
+
+@njit(cache=True, fastmath=False)
+def tvdw_scan(state, controls, a, dt, rad, m, margin, B, G, w, R, has_ws, ws):
+    """TVDW (SPEC §7): the first control whose path "``u`` for one period, then brake to rest" has a
+    clearance bound above the margin over the moving phase only (look-ahead ``t_B``). Returns
+    (index or -1, its clearance, controls evaluated); (-2, ...) if the grid is too short. The broad
+    phase (:func:`safety._kernel.cull`, every path's speed ``<= |v| + a dt``) runs after a failure."""
+    N = R.shape[0]
+    h = dt / m
+    prev = np.empty(N)
+    act = np.arange(N)
+    nact = N
+    low = np.inf
+    S, D = reach(math.hypot(state[2], state[3]), a, dt, -1.0, 1)
+    for c in range(controls.shape[0]):
+        if c == 1:
+            nact, low = cull(state[0], state[1], S, D, 0, G, B, w, R, margin, h, act)
+        status, clr, ft, px, py, vx, vy, per = moving_phase(
+            state[0], state[1], state[2], state[3], 1, controls[c, 0], controls[c, 1], 0, 0.0, 0.0, True,
+            a, dt, m, margin, B, 0, G, w, R, act, nact, prev, low, has_ws, ws, rad)
+        if status == 2:
+            return -2, 0.0, c + 1
+        if status == 0:
+            return c, clr, c + 1
+    return -1, -np.inf, controls.shape[0]
+
+
+@njit(cache=True, fastmath=False)
+def nlvo_scan(p, velocities, t, Bt, w, R, has_ws, ws, rad, margin):
+    """NLVO (paper eq. 3): the first velocity whose straight line ``p + v t`` on the samples ``t``
+    keeps every interval bound ``(d_g + d_{g+1} - (|v| + w_i) h_g) / 2 - R_i`` and the end point's wall
+    clearance above the margin (obstacle centres ``Bt`` (N, G, 2) on ``t``). Returns (index or -1,
+    its clearance)."""
+    N = R.shape[0]
+    G = t.shape[0]
+    for c in range(velocities.shape[0]):
+        vx = velocities[c, 0]
+        vy = velocities[c, 1]
+        speed = math.hypot(vx, vy)
+        clr = np.inf
+        ok = True
+        for i in range(N):
+            L = speed + w[i]
+            d0 = math.hypot(p[0] + vx * t[0] - Bt[i, 0, 0], p[1] + vy * t[0] - Bt[i, 0, 1])
+            for g in range(1, G):
+                d1 = math.hypot(p[0] + vx * t[g] - Bt[i, g, 0], p[1] + vy * t[g] - Bt[i, g, 1])
+                b = 0.5 * (d0 + d1 - L * (t[g] - t[g - 1])) - R[i]
+                d0 = d1
+                if b < clr:
+                    clr = b
+                    if clr <= margin:
+                        ok = False
+                        break
+            if not ok:
+                break
+        if ok and has_ws:
+            ex = p[0] + vx * t[G - 1]
+            ey = p[1] + vy * t[G - 1]
+            wc = min(min(p[0], ex) - rad - ws[0], min(p[1], ey) - rad - ws[1],
+                     ws[2] - max(p[0], ex) - rad, ws[3] - max(p[1], ey) - rad)
+            if wc < clr:
+                clr = wc
+            ok = clr > margin
+        if ok:
+            return c, clr
+    return -1, -np.inf
