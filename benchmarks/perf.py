@@ -91,7 +91,7 @@ def decision_figures(config: BenchmarkConfig, seed: int, t_f: float, steps: int,
     for k in range(steps):
         model = world_model(sc.truth(k * robot.dt), t_f)
         goal = sc.goals[gi]
-        samples.append((s.copy(), goal, model))
+        samples.append((s.copy(), goal, k))
         s = robot.step(s, driver.decide(s, goal, model).control)
         if np.hypot(*(s[:2] - goal)) <= config.goal_tolerance:
             gi += 1
@@ -99,7 +99,9 @@ def decision_figures(config: BenchmarkConfig, seed: int, t_f: float, steps: int,
     for name in schemes:
         scheme = make_scheme(name, config, t_f)
         ts = []
-        for st, goal, model in samples:
+        for st, goal, k in samples:
+            # a fresh model, as in a run: the decision pays for preparing it (grid, packed traces)
+            model = world_model(sc.truth(k * robot.dt), t_f)
             t0 = time.perf_counter()
             scheme.decide(st, goal, model)
             ts.append(time.perf_counter() - t0)
@@ -126,8 +128,9 @@ def filter_figures(config: BenchmarkConfig, seed: int, t_f: float, steps: int) -
         near = c[np.argmin(np.hypot(*(c - s[:2]).T))] - s[:2]
         for nominal in (robot.a_max * (goal - s[:2]) / max(np.hypot(*(goal - s[:2])), 1e-9),
                         robot.a_max * near / max(np.hypot(*near), 1e-9)):
+            fresh = world_model(sc.truth(k * robot.dt), t_f)     # each call prepares its own model
             t0 = time.perf_counter()
-            res = filt.filter(s, nominal, model)
+            res = filt.filter(s, nominal, fresh)
             dt = time.perf_counter() - t0
             if res.certificate is None:
                 in_ics += 1

@@ -146,7 +146,7 @@ def certify(checker: ICSChecker, state: object, control: object, world: WorldMod
     tc = checker.transition_clearance(s, u, world)
     if not tc > checker.margin:
         return Refusal("transition_collides", f"certified clearance during the period is {tc} <= margin {checker.margin}", tc)
-    verdict = checker.check(s1, world.shifted(robot.dt), hint=hint)
+    verdict = checker.check(s1, world, hint=hint, at_period=1)   # the model from time dt on
     if verdict.is_ics:
         return Refusal("next_state_ics", "the next state is in ICS_E: every braking maneuver from it collides", tc)
     cert = build_certificate(checker, s, u, verdict.witness, world)  # type: ignore[arg-type]

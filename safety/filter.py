@@ -154,14 +154,13 @@ class SafetyFilter:
         v1 = s[2:][None, :] + pool * robot.dt
         ok = (tc > checker.margin) & np.array([robot.speed_ok(float(x)) for x in np.hypot(*v1.T)])
         idx = np.nonzero(ok)[0]
-        w1 = world.shifted(robot.dt)
         pos, sizes = 0, [4, 16]
         while pos < len(idx):
             size = sizes.pop(0) if sizes else len(idx)
             group = idx[pos: pos + size]
             pos += len(group)
             states = np.array([robot.step(s, pool[i]) for i in group])
-            for i, v in zip(group, checker.check_many(states, w1)):
+            for i, v in zip(group, checker.check_many(states, world, at_period=1)):
                 if not v.is_ics:
                     return pool[i].copy(), v.witness
         return None
