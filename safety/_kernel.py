@@ -5,8 +5,9 @@ Same arithmetic as the vectorised engine - the dynamics of ``zoh_step`` (rest
 snap, exact final brake), the sample grid ``t = p dt + i h``, the Lipschitz
 interval bound of T1, the exact rest-phase trace distance of T2 (segments
 clipped at the stop time, then the tail ray) and the wall extremes of T3 -
-so the verdicts agree with the reference checker (tests/test_differential.py
-runs every engine against it).
+except that distances and speeds inside the bounds are :func:`norm` (an ulp or
+two from ``hypot``; the margin absorbs far more), so the verdicts agree with the
+reference checker (tests/test_differential.py runs every engine against it).
 """
 
 from __future__ import annotations
@@ -18,6 +19,18 @@ from numba import njit
 
 REST_SNAP = 1e-12
 SPEED_RTOL = 1e-9
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def norm(x, y):
+    """``|(x, y)|`` for distances and speeds inside bounds: ``sqrt(x^2 + y^2)`` where the squares can
+    neither overflow nor both underflow (within an ulp or two of ``hypot``, ~6x faster here), else
+    ``math.hypot``. The dynamics (rest snap, brake control, v_max admission) keep ``math.hypot``,
+    which is numpy's, so the states are bit for bit those of ``zoh_step``."""
+    m = max(abs(x), abs(y))
+    if 1e-150 < m < 1e150:
+        return math.sqrt(x * x + y * y)
+    return math.hypot(x, y)
 
 
 @njit(cache=True, fastmath=False)
@@ -96,7 +109,7 @@ def _seg_dist(px, py, ax, ay, bx, by):
             s = 0.0
         elif s > 1.0:
             s = 1.0
-    return math.hypot(px - (ax + s * ux), py - (ay + s * uy))
+    return norm(px - (ax + s * ux), py - (ay + s * uy))
 
 
 @njit(cache=True, fastmath=False)
@@ -115,11 +128,11 @@ def _rest_clearance(px, py, ts, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_fir
         s = qx * ray_dir[i, 0] + qy * ray_dir[i, 1]
         if s < 0.0:
             s = 0.0
-        d = math.hypot(qx - s * ray_dir[i, 0], qy - s * ray_dir[i, 1])
+        d = norm(qx - s * ray_dir[i, 0], qy - s * ray_dir[i, 1])
         if seg_count[i] > 0:
             gx = max(box_lo[i, 0] - px, px - box_hi[i, 0], 0.0)
             gy = max(box_lo[i, 1] - py, py - box_hi[i, 1], 0.0)
-            lb = math.hypot(gx, gy)
+            lb = norm(gx, gy)
             if lb > R[i] + margin:
                 if lb < d:
                     d = lb
@@ -159,9 +172,9 @@ def cull(px, py, S, D, g0, G, B, w, R, margin, h, act):
     low = np.inf
     for i in range(N):
         lb = np.inf
-        e_prev = math.hypot(B[i, g0, 0] - px, B[i, g0, 1] - py)
+        e_prev = norm(B[i, g0, 0] - px, B[i, g0, 1] - py)
         for g in range(1, G):
-            e = math.hypot(B[i, g0 + g, 0] - px, B[i, g0 + g, 1] - py) - min(S * (g * h), D)
+            e = norm(B[i, g0 + g, 0] - px, B[i, g0 + g, 1] - py) - min(S * (g * h), D)
             b = 0.5 * (e_prev + e - (S + w[i]) * h) - R[i]
             e_prev = e
             if b < lb:
@@ -190,14 +203,14 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
     h = dt / m
     for ii in range(nact):
         i = act[ii]
-        prev[i] = math.hypot(px - B[i, g0, 0], py - B[i, g0, 1])
+        prev[i] = norm(px - B[i, g0, 0], py - B[i, g0, 1])
     g = 0
     period = 0
     xlo = px
     xhi = px
     ylo = py
     yhi = py
-    sp_prev = math.hypot(vx, vy)
+    sp_prev = norm(vx, vy)
     while True:
         speed = math.hypot(vx, vy)
         last = False
@@ -228,11 +241,11 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
                 tau = sub * h
                 qx = px + vx * tau + 0.5 * ux * (tau * tau)
                 qy = py + vy * tau + 0.5 * uy * (tau * tau)
-                sp = math.hypot(vx + ux * tau, vy + uy * tau)
+                sp = norm(vx + ux * tau, vy + uy * tau)
             else:
                 qx = npx
                 qy = npy
-                sp = math.hypot(nvx, nvy)
+                sp = norm(nvx, nvy)
             g += 1
             if g >= G:
                 return 2, clr, 0.0, px, py, vx, vy, period
@@ -240,7 +253,7 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
             col = g0 + g
             for ii in range(nact):
                 i = act[ii]
-                d = math.hypot(qx - B[i, col, 0], qy - B[i, col, 1])
+                d = norm(qx - B[i, col, 0], qy - B[i, col, 1])
                 bound = 0.5 * (prev[i] + d - (L + w[i]) * h) - R[i]
                 prev[i] = d
                 if bound < clr:
@@ -280,6 +293,38 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
         if clr <= margin:
             return 1, clr, 0.0, px, py, vx, vy, period
     return 0, clr, np.inf, px, py, vx, vy, period
+
+
+@njit(cache=True, fastmath=False)
+def _stop_point(px, py, vx, vy, k, sx, sy, a, dt, m, G):
+    """Where maneuver "``(sx, sy)`` for ``k`` periods, then brake" comes to rest, and after how many
+    periods: the period arithmetic of :func:`moving_phase` (bit for bit) without its samples.
+    ``ok`` False when the path needs more than ``G`` samples (then :func:`moving_phase` reports it)."""
+    period = 0
+    while True:
+        speed = math.hypot(vx, vy)
+        last = False
+        if period < k:
+            ux = sx
+            uy = sy
+        elif speed > 0.0:
+            c = min(a, speed / dt)
+            ux = -(c / speed) * vx
+            uy = -(c / speed) * vy
+            last = speed <= a * dt
+        else:
+            return px, py, period, True
+        if (period + 1) * m >= G:
+            return px, py, period, False
+        npx = px + vx * dt + 0.5 * ux * dt * dt
+        npy = py + vy * dt + 0.5 * uy * dt * dt
+        nvx = vx + ux * dt
+        nvy = vy + uy * dt
+        if math.hypot(nvx, nvy) <= REST_SNAP * (math.hypot(vx, vy) + math.hypot(ux, uy) * dt) or last:
+            nvx = 0.0
+            nvy = 0.0
+        px, py, vx, vy = npx, npy, nvx, nvy
+        period += 1
 
 
 @njit(cache=True, fastmath=False)
@@ -340,6 +385,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
     culled = False
     best_i = -1
     best_t = -np.inf
+    rest_first = False
     for oi in range(order.shape[0]):
         if not culled and (oi > 0 or latest):
             nact, low = cull(state[0], state[1], S, D, g0, G, B, w, R, margin, h, act)
@@ -352,6 +398,30 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
             if latest and -np.inf > best_t:
                 best_i = oi
             continue
+        # The rest phase first, when that is likely to decide sooner: after a maneuver that failed
+        # only there (the stop points of neighbouring maneuvers lie on the same future paths), and,
+        # with ``latest``, when the maneuver stops no later than the latest failure so far (then only
+        # a certified maneuver could beat it). Same verdicts, clearances and failure times.
+        if (rest_first and not latest) or (latest and k * dt <= best_t):
+            qx, qy, qp, fine = _stop_point(state[0], state[1], state[2], state[3], k, ux_sw, uy_sw, a, dt, m, G)
+            if fine and (not latest or qp * dt <= best_t):
+                rc = _rest_clearance(qx, qy, t0 + qp * dt, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_first,
+                                     seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+                if not min(low, rc) > margin:
+                    continue          # fails (with latest: no later than t_stop <= best_t)
+                status, clr, fail_t, px, py, vx, vy, period = moving_phase(
+                    state[0], state[1], state[2], state[3], 0, 0.0, 0.0, k, ux_sw, uy_sw, True, a, dt, m, margin,
+                    B, g0, G, w, R, act, nact, prev, min(low, rc), has_ws, ws, rad)
+                if status == 2:
+                    return -2, 0.0, oi
+                if status == 0:
+                    if not latest:
+                        return oi, clr, oi + 1
+                    best_i = oi
+                    best_t = np.inf
+                else:
+                    rest_first = False
+                continue
         status, clr, fail_t, px, py, vx, vy, period = moving_phase(
             state[0], state[1], state[2], state[3], 0, 0.0, 0.0, k, ux_sw, uy_sw, True, a, dt, m, margin,
             B, g0, G, w, R, act, nact, prev, low, has_ws, ws, rad)
@@ -367,6 +437,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
                     return oi, clr, oi + 1
             else:
                 fail_t = period * dt
+                rest_first = True
         if latest and fail_t > best_t:
             best_i = oi
             best_t = fail_t

@@ -1,6 +1,7 @@
 """Compiled admissibility scans of TVDW and NLVO (numba): the arithmetic of their vectorised
-definitions (``schemes/tvdw.py``, ``schemes/nlvo.py``), candidate after candidate in objective
-order, stopping at the first admissible one. A scheme falls back to the vectorised code when no
+definitions (``schemes/tvdw.py``, ``schemes/nlvo.py``; distances by :func:`safety._kernel.norm`,
+an ulp or two from ``hypot``), candidate after candidate in objective order, stopping at the
+first admissible one. A scheme falls back to the vectorised code when no
 candidate is admissible (its best-effort rule needs every candidate's failure time) or when the
 compiled engine cannot take the world; ``tests/test_schemes.py`` checks both give the same decision.
 """
@@ -12,7 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
-from safety._kernel import cull, moving_phase, reach
+from safety._kernel import cull, moving_phase, norm, reach
 
 
 @njit(cache=True, fastmath=False)
@@ -52,14 +53,14 @@ def nlvo_scan(p, velocities, t, Bt, w, R, has_ws, ws, rad, margin):
     for c in range(velocities.shape[0]):
         vx = velocities[c, 0]
         vy = velocities[c, 1]
-        speed = math.hypot(vx, vy)
+        speed = norm(vx, vy)
         clr = np.inf
         ok = True
         for i in range(N):
             L = speed + w[i]
-            d0 = math.hypot(p[0] + vx * t[0] - Bt[i, 0, 0], p[1] + vy * t[0] - Bt[i, 0, 1])
+            d0 = norm(p[0] + vx * t[0] - Bt[i, 0, 0], p[1] + vy * t[0] - Bt[i, 0, 1])
             for g in range(1, G):
-                d1 = math.hypot(p[0] + vx * t[g] - Bt[i, g, 0], p[1] + vy * t[g] - Bt[i, g, 1])
+                d1 = norm(p[0] + vx * t[g] - Bt[i, g, 0], p[1] + vy * t[g] - Bt[i, g, 1])
                 b = 0.5 * (d0 + d1 - L * (t[g] - t[g - 1])) - R[i]
                 d0 = d1
                 if b < clr:
