@@ -192,10 +192,19 @@ def cull(px, py, S, D, g0, G, B, w, R, margin, h, act):
 
 @njit(cache=True, fastmath=False)
 def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, margin, B, g0, G, w, R,
-                 act, nact, prev, clr, has_ws, ws, rad):
+                 act, nact, work, qbuf, clr, has_ws, ws, rad):
     """The moving phase of one path, with early exit: ``(fx, fy)`` for ``nfirst`` periods, ``(sx, sy)``
     for ``k`` periods, then (``brake``) braking to rest. Robot time ``t_g = g h`` meets grid column
-    ``g0 + g``; obstacles ``act[:nact]`` only; ``clr`` the bound so far.
+    ``g0 + g``; obstacles ``act[:nact]`` only; ``clr`` the bound so far; ``work`` (3, N) and ``qbuf``
+    (m + 1, 3) scratch.
+
+    Period by period, each obstacle is first tested over the whole period: with ``L'`` the larger
+    end-point speed (robot speed is convex on a period), every distance in the period is at least
+    ``M = (d_start + d_end - (L' + w) dt) / 2``, so every one of its ``m`` interval bounds is at least
+    ``M - (L' + w) h / 2 - R``. When that exceeds the margin (plus 1e-9 against rounding) it stands
+    for those bounds (a lower bound of them: a reported clearance may be lower than ``c(e)``, never
+    higher); otherwise the ``m`` interval bounds of T1 are computed. Verdicts and failure times are
+    those of the interval bounds, checked in time order, walls after each period's samples.
 
     Returns ``(status, clr, fail_t, x, y, vx, vy, periods)``: status 0 = passed (``clr > margin``;
     ``x, y, vx, vy`` the end state after ``periods``), 1 = a bound ``<= margin`` (``fail_t`` the start of
@@ -203,7 +212,7 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
     h = dt / m
     for ii in range(nact):
         i = act[ii]
-        prev[i] = norm(px - B[i, g0, 0], py - B[i, g0, 1])
+        work[0, i] = norm(px - B[i, g0, 0], py - B[i, g0, 1])
     g = 0
     period = 0
     xlo = px
@@ -227,6 +236,8 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
             last = speed <= a * dt
         else:
             break
+        if g + m >= G:
+            return 2, clr, 0.0, px, py, vx, vy, period   # grid too short
         # the period's end state, exactly as zoh_step (rest snap; the last brake lands at rest)
         npx = px + vx * dt + 0.5 * ux * dt * dt
         npy = py + vy * dt + 0.5 * uy * dt * dt
@@ -235,32 +246,58 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
         if math.hypot(nvx, nvy) <= REST_SNAP * (math.hypot(vx, vy) + math.hypot(ux, uy) * dt) or last:
             nvx = 0.0
             nvy = 0.0
-        # samples inside the period, then its end
-        for sub in range(1, m + 1):
-            if sub < m:
-                tau = sub * h
-                qx = px + vx * tau + 0.5 * ux * (tau * tau)
-                qy = py + vy * tau + 0.5 * uy * (tau * tau)
-                sp = norm(vx + ux * tau, vy + uy * tau)
+        sp_end = norm(nvx, nvy)
+        Lp = max(sp_prev, sp_end)
+        col_end = g0 + g + m
+        fine = False
+        for ii in range(nact):       # the whole-period test
+            i = act[ii]
+            d_end = norm(npx - B[i, col_end, 0], npy - B[i, col_end, 1])
+            work[1, i] = d_end
+            lw = Lp + w[i]
+            low = 0.5 * (work[0, i] + d_end - lw * dt) - R[i] - 0.5 * lw * h
+            if low > margin + 1e-9:
+                work[2, i] = 0.0
+                if low < clr:
+                    clr = low
             else:
-                qx = npx
-                qy = npy
-                sp = norm(nvx, nvy)
-            g += 1
-            if g >= G:
-                return 2, clr, 0.0, px, py, vx, vy, period
-            L = max(sp_prev, sp)
-            col = g0 + g
+                work[2, i] = 1.0
+                fine = True
+        if fine:                     # the interval bounds of the obstacles that need them
+            qbuf[0, 0] = px
+            qbuf[0, 1] = py
+            qbuf[0, 2] = sp_prev
+            for sub in range(1, m):
+                tau = sub * h
+                qbuf[sub, 0] = px + vx * tau + 0.5 * ux * (tau * tau)
+                qbuf[sub, 1] = py + vy * tau + 0.5 * uy * (tau * tau)
+                qbuf[sub, 2] = norm(vx + ux * tau, vy + uy * tau)
+            qbuf[m, 2] = sp_end
+            first_bad = m + 1
             for ii in range(nact):
                 i = act[ii]
-                d = norm(qx - B[i, col, 0], qy - B[i, col, 1])
-                bound = 0.5 * (prev[i] + d - (L + w[i]) * h) - R[i]
-                prev[i] = d
-                if bound < clr:
-                    clr = bound
-            if clr <= margin:
-                return 1, clr, period * dt + (sub - 1) * h, px, py, vx, vy, period
-            sp_prev = sp
+                if work[2, i] == 0.0:
+                    continue
+                d0 = work[0, i]
+                for sub in range(1, min(m + 1, first_bad)):
+                    if sub < m:
+                        d1 = norm(qbuf[sub, 0] - B[i, g0 + g + sub, 0], qbuf[sub, 1] - B[i, g0 + g + sub, 1])
+                    else:
+                        d1 = work[1, i]
+                    bound = 0.5 * (d0 + d1 - (max(qbuf[sub - 1, 2], qbuf[sub, 2]) + w[i]) * h) - R[i]
+                    d0 = d1
+                    if bound <= margin:
+                        first_bad = sub
+                        break
+                    if bound < clr:
+                        clr = bound
+            if first_bad <= m:
+                return 1, margin, period * dt + (first_bad - 1) * h, px, py, vx, vy, period
+        for ii in range(nact):
+            i = act[ii]
+            work[0, i] = work[1, i]
+        g += m
+        sp_prev = sp_end
         # walls: extremes of the path so far (end points and each parabola's vertex)
         if has_ws:
             xlo = min(xlo, npx)
@@ -365,16 +402,19 @@ def reach(speed, a, dt, vmax, kmax):
 def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0, w, R, has_ws, ws,
                  ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b,
                  latest=False):
-    """Return (index into order of the first certified maneuver or -1, its clearance, maneuvers evaluated)
-    for ``state`` at model time ``t0`` (grid column ``g0``; ``G`` samples from there bound every maneuver).
+    """Return (index into order of the first certified maneuver or -1, its clearance, maneuvers evaluated,
+    latest failure time) for ``state`` at model time ``t0`` (grid column ``g0``; ``G`` samples from there
+    bound every maneuver).
 
     The broad phase (:func:`cull`) runs once the first maneuver has failed (a warm-started check
-    usually needs no more). With ``latest``: evaluate every maneuver and return (index of the one
-    whose bound fails latest, that time - ``inf`` if certified -, count): the schemes' best-effort rule."""
+    usually needs no more). With ``latest``, when no maneuver is certified, the last value is the
+    latest first-failure time over E(s) (the schemes' best-effort rule; ``inf`` when one is certified,
+    ``-inf`` without ``latest``)."""
     h = dt / m
     N = R.shape[0]
     G = min(G, B.shape[1] - g0)
-    prev = np.empty(N)
+    work = np.empty((3, N))
+    qbuf = np.empty((m + 1, 3))
     act = np.arange(N)
     nact = N
     low = np.inf
@@ -383,11 +423,10 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
         kmax = max(kmax, order[oi, 1])
     S, D = reach(math.hypot(state[2], state[3]), a, dt, vmax, kmax)
     culled = False
-    best_i = -1
     best_t = -np.inf
     rest_first = False
     for oi in range(order.shape[0]):
-        if not culled and (oi > 0 or latest):
+        if not culled and oi > 0:
             nact, low = cull(state[0], state[1], S, D, g0, G, B, w, R, margin, h, act)
             culled = True
         j = order[oi, 0]
@@ -395,8 +434,6 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
         ux_sw = a * units[j, 0]
         uy_sw = a * units[j, 1]
         if not _admitted(state[2], state[3], ux_sw, uy_sw, k, dt, vmax):
-            if latest and -np.inf > best_t:
-                best_i = oi
             continue
         # The rest phase first, when that is likely to decide sooner: after a maneuver that failed
         # only there (the stop points of neighbouring maneuvers lie on the same future paths), and,
@@ -411,54 +448,52 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
                     continue          # fails (with latest: no later than t_stop <= best_t)
                 status, clr, fail_t, px, py, vx, vy, period = moving_phase(
                     state[0], state[1], state[2], state[3], 0, 0.0, 0.0, k, ux_sw, uy_sw, True, a, dt, m, margin,
-                    B, g0, G, w, R, act, nact, prev, min(low, rc), has_ws, ws, rad)
+                    B, g0, G, w, R, act, nact, work, qbuf, min(low, rc), has_ws, ws, rad)
                 if status == 2:
-                    return -2, 0.0, oi
+                    return -2, 0.0, oi, -np.inf
                 if status == 0:
-                    if not latest:
-                        return oi, clr, oi + 1
-                    best_i = oi
-                    best_t = np.inf
+                    return oi, clr, oi + 1, np.inf if latest else -np.inf
                 else:
                     rest_first = False
                 continue
         status, clr, fail_t, px, py, vx, vy, period = moving_phase(
             state[0], state[1], state[2], state[3], 0, 0.0, 0.0, k, ux_sw, uy_sw, True, a, dt, m, margin,
-            B, g0, G, w, R, act, nact, prev, low, has_ws, ws, rad)
+            B, g0, G, w, R, act, nact, work, qbuf, low, has_ws, ws, rad)
         if status == 2:
-            return -2, 0.0, oi   # grid too short (caller grows it)
+            return -2, 0.0, oi, -np.inf   # grid too short (caller grows it)
         if status == 0:
             rc = _rest_clearance(px, py, t0 + period * dt, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_first,
                                  seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
             if rc < clr:
                 clr = rc
             if clr > margin:
-                if not latest:
-                    return oi, clr, oi + 1
-            else:
-                fail_t = period * dt
-                rest_first = True
+                return oi, clr, oi + 1, np.inf if latest else -np.inf
+            fail_t = period * dt
+            rest_first = True
         if latest and fail_t > best_t:
-            best_i = oi
             best_t = fail_t
-    if latest:
-        return best_i, best_t, order.shape[0]
-    return -1, -np.inf, order.shape[0]
+    return -1, -np.inf, order.shape[0], best_t if latest else -np.inf
 
 
 @njit(cache=True, fastmath=False)
-def first_admissible(state, controls, still, usable, a, dt, vmax, rad, m, margin, units, order, B, G, w, R,
-                     has_ws, ws, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta,
-                     seg_tb, seg_a, seg_b):
+def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, rad, m, margin, units, order, B,
+                     G, w, R, has_ws, ws, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
+                     seg_ta, seg_tb, seg_a, seg_b):
     """ICS-AVOID's admissibility test over ``controls`` in their order (SPEC §6): the first ``u``
     (with ``usable[u]``) whose transition bound during ``[0, dt]`` exceeds the margin - or, for a
     resting robot staying at rest, whose exact window clearance ``still[u]`` does - and whose next
     state, at model time ``dt``, is certified by some maneuver (:func:`check_kernel`).
 
+    For the controls with ``want[c]`` (the kernel), ``score[c]`` receives the best-effort rule's value
+    on the way (the first failure time of the transition's bound - without the resting override -, or
+    ``dt`` plus the latest first-failure time over E(s') at model time ``dt``), so that when nothing is
+    admissible the fallback costs no second pass.
+
     Returns (control index or -1, maneuver index into ``order``, its clearance, transition clearance,
     next states checked); (-2, ...) if the grid is too short."""
     N = R.shape[0]
-    prev = np.empty(N)
+    work = np.empty((3, N))
+    qbuf = np.empty((m + 1, 3))
     act = np.arange(N)
     checked = 0
     for c in range(controls.shape[0]):
@@ -468,9 +503,11 @@ def first_admissible(state, controls, still, usable, a, dt, vmax, rad, m, margin
         uy = controls[c, 1]
         status, tc, ft, px, py, vx, vy, per = moving_phase(
             state[0], state[1], state[2], state[3], 1, ux, uy, 0, 0.0, 0.0, False, a, dt, m, margin,
-            B, 0, m + 1, w, R, act, N, prev, np.inf, has_ws, ws, rad)
+            B, 0, m + 1, w, R, act, N, work, qbuf, np.inf, has_ws, ws, rad)
         if status == 2:
             return -2, -1, 0.0, 0.0, checked
+        if want[c] and status == 1:
+            score[c] = ft
         if still[c] > tc:
             tc = still[c]
         if not tc > margin:
@@ -485,11 +522,13 @@ def first_admissible(state, controls, still, usable, a, dt, vmax, rad, m, margin
             nvy = 0.0
         s1 = np.array([nx, ny, nvx, nvy])
         checked += 1
-        idx, clr, n = check_kernel(s1, a, dt, vmax, rad, m, margin, units, order, B, m, G, dt, w, R, has_ws, ws,
-                                   ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta,
-                                   seg_tb, seg_a, seg_b, False)
+        idx, clr, n, late = check_kernel(s1, a, dt, vmax, rad, m, margin, units, order, B, m, G, dt, w, R, has_ws,
+                                         ws, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
+                                         seg_ta, seg_tb, seg_a, seg_b, want[c] and status == 0)
         if idx == -2:
             return -2, -1, 0.0, 0.0, checked
+        if want[c] and status == 0:
+            score[c] = dt + late
         if idx >= 0:
             return c, idx, clr, tc, checked
     return -1, -1, -np.inf, -np.inf, checked

@@ -37,6 +37,14 @@ def array(field: str, value: Any, shape: tuple[int | None, ...]) -> np.ndarray:
 
     ``None`` in ``shape`` accepts any length along that axis (at least one).
     """
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.ndim == len(shape) and value.size:
+        # the hot path (arrays from our own code): one copy, one finiteness test
+        if all(s is None or s == n for s, n in zip(shape, value.shape)):
+            a = value.copy()
+            if not np.isfinite(a).all():
+                raise InvalidInputError(field, value, "an array of finite numbers (no NaN or inf)")
+            a.setflags(write=False)
+            return a
     try:
         a = np.array(value, dtype=np.float64)
     except (TypeError, ValueError):

@@ -27,6 +27,7 @@ with the reference on every input (``tests/test_differential.py``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -262,6 +263,10 @@ class ICSChecker:
     def _compiled_world(self, world: WorldModel, periods: int) -> tuple | None:
         """What the compiled engine needs of ``world`` with a grid of at least ``periods`` periods:
         ``(B, w, R, has_ws, ws, trace data)`` (cached per model), or None when it cannot be packed."""
+        key = ("compiled", self.robot.dt, self.substeps, self.robot.radius)
+        got = world._cache.get(key)
+        if got is not None and got[0] >= periods:       # the hot path: nothing to prepare
+            return got[1]
         frame = self._frame(world, periods)
         pack = frame.pack
         if pack is None and world.obstacles:
@@ -288,14 +293,16 @@ class ICSChecker:
             wsa = np.array([ws.xmin, ws.ymin, ws.xmax, ws.ymax]) if ws is not None else np.zeros(4)
             kd = (ws is not None, wsa, trace)
             world._cache["kernel"] = kd
-        B = world._cache[("grid", self.robot.dt, self.substeps)][2]
-        return (B, frame.w, frame.R) + kd
+        grid = world._cache[("grid", self.robot.dt, self.substeps)]
+        out = (grid[2], frame.w, frame.R) + kd
+        world._cache[key] = (grid[0], out)
+        return out
 
     def _periods(self, speed: float) -> int:
         """Periods any maneuver of E(s) may need from a state of ``speed``: k swerves, then the
         brake from at most ``speed + k a dt`` (+2 for rounding)."""
         fam, a, dt = self.maneuvers, self.robot.a_max, self.robot.dt
-        return fam.swerve_steps + int(np.ceil((speed + a * dt * fam.swerve_steps) / (a * dt))) + 2
+        return fam.swerve_steps + math.ceil((speed + a * dt * fam.swerve_steps) / (a * dt)) + 2
 
     def _order(self, hint) -> np.ndarray:
         fam = self.maneuvers
@@ -313,32 +320,37 @@ class ICSChecker:
         from ._kernel import check_kernel
         fam, robot = self.maneuvers, self.robot
         order = self._order(hint)
-        periods = self._periods(float(np.hypot(s[2], s[3])))
+        periods = self._periods(math.hypot(float(s[2]), float(s[3])))
         cw = self._compiled_world(world, periods + at)
         if cw is None:
             return None
         B, w, R, has_ws, wsa, trace = cw
         m = self.substeps
         vmax = -1.0 if robot.v_max is None else robot.v_max
-        idx, clr, n = check_kernel(s, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin, fam._units,  # type: ignore[attr-defined]
-                                   order, B, at * m, periods * m + 1, at * robot.dt, w, R, has_ws, wsa, *trace, latest)
+        idx, clr, n, late = check_kernel(s, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin, fam._units,  # type: ignore[attr-defined]
+                                         order, B, at * m, periods * m + 1, at * robot.dt, w, R, has_ws, wsa, *trace,
+                                         latest)
         if idx == -2:  # pragma: no cover - the period bound above is generous
             return None
         if latest:
-            return float(clr)
+            return float(late)
         if idx < 0:
             return Verdict(True, None, float("-inf"), int(n))
         j, k = int(order[idx, 0]), int(order[idx, 1])
         return Verdict(False, (0, 0) if k == 0 else (j, k), float(clr), int(n))
 
     def first_admissible(self, state: np.ndarray, controls: np.ndarray, world: WorldModel,
-                         hint: tuple[int, int] | None = None) -> tuple[int, Verdict | None, float, int] | None:
+                         hint: tuple[int, int] | None = None, scores: np.ndarray | None = None,
+                         ) -> tuple[int, Verdict | None, float, int] | None:
         """The first of ``controls`` (in order) that is admissible from ``state``: next speed
         ``<= v_max``, transition certified (:meth:`transition_clearance`), next state outside ICS_E
         at model time ``dt`` (:meth:`check` with ``at_period=1``; ``hint`` tried first). One compiled
         call for the whole scan. Returns ``(index, verdict of the next state, transition clearance,
         next states checked)`` - index -1 when none is admissible -, or None when the compiled engine
-        cannot take ``world``. No validation (a hot path of the schemes)."""
+        cannot take ``world``. No validation (a hot path of the schemes).
+
+        ``scores``: NaN where wanted; when none is admissible those entries hold the value
+        :meth:`latest_collision` ranks by (computed during the scan, no second pass)."""
         if not self.compiled:
             return None
         from ._kernel import first_admissible
@@ -361,8 +373,10 @@ class ICSChecker:
         order = self._order(hint)
         m = self.substeps
         vmax = -1.0 if robot.v_max is None else robot.v_max
+        want = np.zeros(controls.shape[0], bool) if scores is None else np.isnan(scores)
+        out = np.full(controls.shape[0], np.nan) if scores is None else scores
         c, oi, clr, tc, n = first_admissible(np.asarray(state, float), np.ascontiguousarray(controls, float), still, usable,
-                                             robot.a_max, robot.dt, vmax, robot.radius, m, self.margin,
+                                             want, out, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin,
                                              self.maneuvers._units, order, B, periods * m + 1, w, R,  # type: ignore[attr-defined]
                                              has_ws, wsa, *trace)
         if c == -2:  # pragma: no cover - the period bound is generous
@@ -470,13 +484,18 @@ class ICSChecker:
             out[idx] = t_fail
         return out
 
-    def latest_collision(self, state: np.ndarray, controls: np.ndarray, world: WorldModel) -> int:
+    def latest_collision(self, state: np.ndarray, controls: np.ndarray, world: WorldModel,
+                         scores: np.ndarray | None = None) -> int:
         """Index of the control whose first predicted collision comes latest (a best effort when
         nothing is admissible): the first failing time of its transition if that fails, else ``dt``
         plus the latest first-failure time over the maneuvers of E(s'); ties go to the larger
-        transition clearance, then to the earlier control."""
+        transition clearance, then to the earlier control. ``scores``: those values, when a scan
+        (:meth:`first_admissible`) has already computed them."""
         from .maneuvers import integrate
         robot, fam = self.robot, self.maneuvers
+        if scores is not None and not np.isnan(scores).any():
+            clr = self.transitions_clearance(state, controls, world)
+            return int(np.lexsort((np.arange(controls.shape[0]), -clr, -scores))[0])
         ids = np.array(fam.maneuvers, dtype=int)
         u_sw = robot.a_max * fam._units[ids[:, 0]]  # type: ignore[attr-defined]
         C = controls.shape[0]

@@ -24,7 +24,8 @@ def tvdw_scan(state, controls, a, dt, rad, m, margin, B, G, w, R, has_ws, ws):
     phase (:func:`safety._kernel.cull`, every path's speed ``<= |v| + a dt``) runs after a failure."""
     N = R.shape[0]
     h = dt / m
-    prev = np.empty(N)
+    work = np.empty((3, N))
+    qbuf = np.empty((m + 1, 3))
     act = np.arange(N)
     nact = N
     low = np.inf
@@ -34,7 +35,7 @@ def tvdw_scan(state, controls, a, dt, rad, m, margin, B, G, w, R, has_ws, ws):
             nact, low = cull(state[0], state[1], S, D, 0, G, B, w, R, margin, h, act)
         status, clr, ft, px, py, vx, vy, per = moving_phase(
             state[0], state[1], state[2], state[3], 1, controls[c, 0], controls[c, 1], 0, 0.0, 0.0, True,
-            a, dt, m, margin, B, 0, G, w, R, act, nact, prev, low, has_ws, ws, rad)
+            a, dt, m, margin, B, 0, G, w, R, act, nact, work, qbuf, low, has_ws, ws, rad)
         if status == 2:
             return -2, 0.0, c + 1
         if status == 0:

@@ -105,9 +105,16 @@ class Scheme(ABC):
 
     def ordered(self, state: np.ndarray, goal: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
         """The candidates (plus ``extra`` controls), best objective first (stable order on ties)."""
-        c = self.candidates(state) if extra is None else np.vstack([self.candidates(state), extra])
+        return self.ordered_with_source(state, goal, extra)[0]
+
+    def ordered_with_source(self, state: np.ndarray, goal: np.ndarray,
+                            extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`ordered`, and for each row the index of the ``extra`` control it is (-1: a shared one)."""
+        base = self.candidates(state)
+        c = base if extra is None else np.vstack([base, extra])
         cost = objective(self.robot, state, c, preferred_velocity(self.robot, state, goal, self.speed))
-        return c[np.argsort(cost, kind="stable")]
+        perm = np.argsort(cost, kind="stable")
+        return c[perm], np.where(perm >= len(base), perm - len(base), -1)
 
     @abstractmethod
     def decide(self, state: object, goal: object, world: WorldModel) -> Decision:

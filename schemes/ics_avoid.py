@@ -50,15 +50,18 @@ class ICSAvoid(Scheme):
         s, g = self._inputs(state, goal, world)
         robot, checker = self.robot, self.checker
         kernel = checker.kernel(s)
-        cands = self.ordered(s, g, kernel)
-        got = checker.first_admissible(s, cands, world, hint=self._hint)
+        cands, src = self.ordered_with_source(s, g, kernel)
+        scores = np.where(src >= 0, np.nan, 0.0)      # the fallback's ranking, filled in by the scan
+        got = checker.first_admissible(s, cands, world, hint=self._hint, scores=scores)
         if got is not None:
             i, verdict, tci, evaluated = got
             if i >= 0:
                 self._hint = checker.maneuvers.tail(verdict.witness)  # type: ignore[arg-type, union-attr]
                 return Decision(cands[i].copy(), True, len(cands), evaluated, min(tci, verdict.clearance),  # type: ignore[union-attr]
                                 verdict.witness)  # type: ignore[union-attr]
-            return self._fallback(s, kernel, world, len(cands), evaluated)
+            ks = np.full(len(kernel), np.nan)
+            ks[src[src >= 0]] = scores[src >= 0]
+            return self._fallback(s, kernel, world, len(cands), evaluated, ks)
         # the same scan in Python (a world the compiled engine cannot take)
         tc = checker.transitions_clearance(s, cands, world)
         v1 = s[2:][None, :] + cands * robot.dt
@@ -74,10 +77,11 @@ class ICSAvoid(Scheme):
                                 verdict.witness)
         return self._fallback(s, kernel, world, len(cands), evaluated)
 
-    def _fallback(self, s: np.ndarray, kernel: np.ndarray, world: WorldModel, n: int, evaluated: int) -> Decision:
+    def _fallback(self, s: np.ndarray, kernel: np.ndarray, world: WorldModel, n: int, evaluated: int,
+                  scores: np.ndarray | None = None) -> Decision:
         """Best effort: the kernel control whose first predicted collision comes latest."""
         checker = self.checker
-        k = checker.latest_collision(s, kernel, world)
+        k = checker.latest_collision(s, kernel, world, scores)
         self._hint = None
         u = kernel[k].copy()
         return Decision(u, False, n, evaluated + len(kernel),
