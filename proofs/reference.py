@@ -96,6 +96,17 @@ class RawObstacle:
             raise InvalidInputError("world.obstacles[i]", pred, "a Linear, Sampled or Periodic prediction "
                                     "(the reference checker reads only these)")
 
+    def w_from(self, t0: float) -> float:
+        """A bound on the speed for ``t >= t0``: ``w`` but, for samples, only the segments still ahead
+        (those ending after ``t0``) and the tail - what the model shifted to ``t0`` would bound."""
+        if self.kind != "sampled" or t0 <= 0.0:
+            return self.w
+        w = math.hypot(self.v[0], self.v[1])
+        for i in range(len(self.t) - 1):
+            if self.t[i + 1] > t0:
+                w = max(w, _dist(*self.q[i], *self.q[i + 1]) / (self.t[i + 1] - self.t[i]))
+        return w
+
     def at(self, t: float) -> tuple[float, float]:
         if self.kind == "linear":
             return (self.p[0] + self.v[0] * t, self.p[1] + self.v[1] * t)
@@ -221,9 +232,10 @@ def path_clearance(robot: PointMass, path: Path, world: WorldModel, substeps: in
     samples.append((t0 + len(path.periods) * path.dt, ex, ey, math.hypot(evx, evy)))
     for ob in obstacles:
         R = r + ob.radius
+        w = ob.w_from(t0)
         d = [_dist(sx, sy, *ob.at(st)) for st, sx, sy, _ in samples]
         for g in range(len(samples) - 1):
-            L = max(samples[g][3], samples[g + 1][3]) + ob.w
+            L = max(samples[g][3], samples[g + 1][3]) + w
             best = min(best, 0.5 * (d[g] + d[g + 1] - L * h) - R)
         if rest:
             best = min(best, ob.trace_distance(ex, ey, t0 + path.t_stop) - R)

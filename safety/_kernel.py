@@ -477,12 +477,13 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
 
 @njit(cache=True, fastmath=False)
 def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, rad, m, margin, units, order, B,
-                     G, w, R, has_ws, ws, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
+                     G, w, w1, R, has_ws, ws, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
                      seg_ta, seg_tb, seg_a, seg_b):
     """ICS-AVOID's admissibility test over ``controls`` in their order (SPEC §6): the first ``u``
     (with ``usable[u]``) whose transition bound during ``[0, dt]`` exceeds the margin - or, for a
     resting robot staying at rest, whose exact window clearance ``still[u]`` does - and whose next
-    state, at model time ``dt``, is certified by some maneuver (:func:`check_kernel`).
+    state, at model time ``dt``, is certified by some maneuver (:func:`check_kernel`, with the speed
+    bounds ``w1`` of the obstacles from ``dt`` on).
 
     For the controls with ``want[c]`` (the kernel), ``score[c]`` receives the best-effort rule's value
     on the way (the first failure time of the transition's bound - without the resting override -, or
@@ -522,7 +523,7 @@ def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, r
             nvy = 0.0
         s1 = np.array([nx, ny, nvx, nvy])
         checked += 1
-        idx, clr, n, late = check_kernel(s1, a, dt, vmax, rad, m, margin, units, order, B, m, G, dt, w, R, has_ws,
+        idx, clr, n, late = check_kernel(s1, a, dt, vmax, rad, m, margin, units, order, B, m, G, dt, w1, R, has_ws,
                                          ws, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
                                          seg_ta, seg_tb, seg_a, seg_b, want[c] and status == 0)
         if idx == -2:

@@ -260,10 +260,11 @@ class ICSChecker:
                 out.append(Verdict(True, None, float("-inf"), K))
         return out
 
-    def _compiled_world(self, world: WorldModel, periods: int) -> tuple | None:
+    def _compiled_world(self, world: WorldModel, periods: int, at: int = 0) -> tuple | None:
         """What the compiled engine needs of ``world`` with a grid of at least ``periods`` periods:
-        ``(B, w, R, has_ws, ws, trace data)`` (cached per model), or None when it cannot be packed."""
-        key = ("compiled", self.robot.dt, self.substeps, self.robot.radius)
+        ``(B, w, R, has_ws, ws, trace data)`` (cached per model; ``w`` the speed bounds from model
+        time ``at dt`` on), or None when it cannot be packed."""
+        key = ("compiled", self.robot.dt, self.substeps, self.robot.radius, at)
         got = world._cache.get(key)
         if got is not None and got[0] >= periods:       # the hot path: nothing to prepare
             return got[1]
@@ -294,7 +295,7 @@ class ICSChecker:
             kd = (ws is not None, wsa, trace)
             world._cache["kernel"] = kd
         grid = world._cache[("grid", self.robot.dt, self.substeps)]
-        out = (grid[2], frame.w, frame.R) + kd
+        out = (grid[2], _speeds_from(world, at * self.robot.dt) if at else frame.w, frame.R) + kd
         world._cache[key] = (grid[0], out)
         return out
 
@@ -321,7 +322,7 @@ class ICSChecker:
         fam, robot = self.maneuvers, self.robot
         order = self._order(hint)
         periods = self._periods(math.hypot(float(s[2]), float(s[3])))
-        cw = self._compiled_world(world, periods + at)
+        cw = self._compiled_world(world, periods + at, at)
         if cw is None:
             return None
         B, w, R, has_ws, wsa, trace = cw
@@ -370,6 +371,7 @@ class ICSChecker:
         if cw is None:
             return None
         B, w, R, has_ws, wsa, trace = cw
+        w1 = _speeds_from(world, robot.dt)
         order = self._order(hint)
         m = self.substeps
         vmax = -1.0 if robot.v_max is None else robot.v_max
@@ -377,7 +379,7 @@ class ICSChecker:
         out = np.full(controls.shape[0], np.nan) if scores is None else scores
         c, oi, clr, tc, n = first_admissible(np.asarray(state, float), np.ascontiguousarray(controls, float), still, usable,
                                              want, out, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin,
-                                             self.maneuvers._units, order, B, periods * m + 1, w, R,  # type: ignore[attr-defined]
+                                             self.maneuvers._units, order, B, periods * m + 1, w, w1, R,  # type: ignore[attr-defined]
                                              has_ws, wsa, *trace)
         if c == -2:  # pragma: no cover - the period bound is generous
             return None
@@ -543,6 +545,8 @@ class ICSChecker:
             world._cache[key] = cached
         P, t, pos, w, rad = cached
         G = periods * m + 1
+        if at:
+            w = _speeds_from(world, at * dt)
         return _Frame(t[:G], pos[:, at * m: at * m + G], w, self.robot.radius + rad, world._cache["pack"], at * dt)
 
     def _clearances(self, plan: ManeuverPlan, idx: np.ndarray, world: WorldModel, frame: _Frame,
@@ -632,6 +636,17 @@ class ICSChecker:
             hi = np.maximum(hi, x.max(axis=0))
         return np.minimum.reduce([lo[:, 0] - r - ws.xmin, lo[:, 1] - r - ws.ymin,
                                   ws.xmax - hi[:, 0] - r, ws.ymax - hi[:, 1] - r])
+
+
+def _speeds_from(world: WorldModel, t0: float) -> np.ndarray:
+    """The obstacles' speed bounds for ``t >= t0`` (cached per model): the model shifted to ``t0``
+    would use these, so a check at ``t0`` is as tight as one on the shifted model."""
+    key = ("w", t0)
+    got = world._cache.get(key)
+    if got is None:
+        got = np.array([o.speed_bound_from(t0) for o in world.obstacles], dtype=float)
+        world._cache[key] = got
+    return got
 
 
 def stationary_clearance(robot: PointMass, point: np.ndarray, world: WorldModel, T: float) -> float:

@@ -119,6 +119,11 @@ class Prediction(ABC):
     def to_dict(self) -> dict:
         """JSON-ready description, with a ``kind`` key (see :func:`prediction_from_dict`)."""
 
+    def speed_bound_from(self, t0: float) -> float:
+        """A bound on the speed for ``t >= t0`` (never above :attr:`speed_bound`): what the model
+        shifted to ``t0`` bounds. Default: :attr:`speed_bound`."""
+        return self.speed_bound
+
     def position(self, t: float) -> np.ndarray:
         return self.positions(np.array([float(t)]))[0]
 
@@ -209,6 +214,17 @@ class SampledPrediction(Prediction):
         speeds = np.hypot(seg[:, 0], seg[:, 1]) / np.diff(t) if t.shape[0] > 1 else np.zeros(0)
         w = max([float(math.hypot(tv[0], tv[1]))] + speeds.tolist())
         object.__setattr__(self, "_w", w)
+
+    def speed_bound_from(self, t0: float) -> float:
+        """The tail speed and the speeds of the segments still ahead at ``t0`` (ending after it)."""
+        if t0 <= 0.0 or self.times.shape[0] < 2:
+            return self.speed_bound
+        ahead = self.times[1:] > t0
+        w = float(math.hypot(self.tail_velocity[0], self.tail_velocity[1]))
+        if ahead.any():
+            seg = np.diff(self.samples, axis=0)[ahead]
+            w = max(w, float((np.hypot(seg[:, 0], seg[:, 1]) / np.diff(self.times)[ahead]).max()))
+        return w
 
     @property
     def horizon(self) -> float:

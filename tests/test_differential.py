@@ -38,6 +38,38 @@ def test_fast_equals_reference(robot, world, data):
     _agree(robot, fam, world, s, hint, substeps=data.draw(st.integers(1, 6)), at=data.draw(st.integers(0, 3)))
 
 
+def test_a_later_start_uses_the_speed_bound_still_ahead():
+    """Regression (found by the compiled-vs-vectorised scheme property): an obstacle fast only in
+    the past. At t0 = dt its speed bound is that of the segments still ahead - as on the shifted
+    model - so the check at t0 and the check on the shifted model agree, with the reference."""
+    robot = S.PointMass(0.3125, 1.0, 0.18359375, 3.0)
+    fast_then_slow = S.SampledPrediction([0.0, 0.09375, 0.1796875, 0.25, 0.5],
+                                         [[2.25, 0], [2.25, 0], [2.48632812, 0], [2.55664062, 0], [2.80664062, 0]],
+                                         1.3125, [1.0, 0.0])
+    assert fast_then_slow.speed_bound > 2.7 and fast_then_slow.speed_bound_from(robot.dt) == 1.0
+    world = S.WorldModel([S.LinearPrediction((0.0, 0.0), (0.0, 0.0), 1.0), fast_then_slow])
+    fam = S.BrakingManeuvers(4, 1)
+    ref = ReferenceChecker(robot, fam)
+    for s in ([4.25, 0, 0, 0], [4.266853332519531, 0.0, 0.18359375, 0.0], [4.4, 0.3, -0.5, 0.0]):
+        for compiled in (True, False):
+            fast = S.ICSChecker(robot, fam, compiled=compiled)
+            a, b = fast.check(s, world, at_period=1), fast.check(s, world.shifted(robot.dt))
+            assert a.is_ics == b.is_ics == ref.check(s, world, t0=robot.dt).is_ics
+            t_a = fast._check_compiled(np.array(s, float), world, None, latest=True, at=1)
+            t_b = fast._check_compiled(np.array(s, float), world.shifted(robot.dt), None, latest=True)
+            assert t_a == t_b
+
+
+@given(sst.sampled_predictions(), st.floats(0, 10))
+def test_speed_bound_from_bounds_the_motion_still_ahead(pred, t0):
+    t = t0 + np.linspace(0.0, 12.0, 2401)
+    p = pred.positions(t)
+    v = np.hypot(*np.diff(p, axis=0).T) / np.diff(t)
+    w = pred.speed_bound_from(t0)
+    assert w <= pred.speed_bound and np.all(v <= w * (1 + 1e-9) + 1e-9)
+    assert abs(pred.shifted(t0).speed_bound - w) <= 1e-9 * (1 + w) + 8 * np.spacing(float(np.abs(pred.samples).max()) + 1.0) / max(1e-300, float(np.diff(pred.times).min()) if len(pred.times) > 1 else 1.0)
+
+
 @settings(max_examples=200)
 @given(sst.robots(), sst.worlds(max_obstacles=5, max_speed=8.0), st.data())
 def test_a_later_start_is_the_shifted_model(robot, world, data):
