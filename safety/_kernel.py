@@ -33,6 +33,18 @@ def norm(x, y):
     return math.hypot(x, y)
 
 
+@njit(cache=True, fastmath=False, inline="always")
+def snaps(vx, vy, ux, uy, nvx, nvy, dt):
+    """zoh_step's rest rule ``|v'| <= REST_SNAP (|v| + |u| dt)`` with numpy's ``hypot`` (bit for bit),
+    after a screen that settles the usual case without it: ``|v|, |u| <= |x| + |y|``, so
+    ``|v'|^2 > (2 REST_SNAP (|vx| + |vy| + (|ux| + |uy|) dt))^2`` means no snap (a square that underflows
+    or overflows only sends the case to the exact test)."""
+    T = 2.0 * REST_SNAP * (abs(vx) + abs(vy) + (abs(ux) + abs(uy)) * dt)
+    if nvx * nvx + nvy * nvy > T * T:
+        return False
+    return math.hypot(nvx, nvy) <= REST_SNAP * (math.hypot(vx, vy) + math.hypot(ux, uy) * dt)
+
+
 @njit(cache=True, fastmath=False)
 def _interp_at(x, xp, fp, lo, hi, j):
     """``numpy.interp(x, xp[lo:hi], fp[lo:hi])`` bit for bit for finite data (numpy's own branches and
@@ -192,11 +204,11 @@ def cull(px, py, S, D, g0, G, B, w, R, margin, h, act):
 
 @njit(cache=True, fastmath=False)
 def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, margin, B, g0, G, w, R,
-                 act, nact, work, qbuf, clr, has_ws, ws, rad):
+                 act, nact, work, qbuf, info, clr, has_ws, ws, rad):
     """The moving phase of one path, with early exit: ``(fx, fy)`` for ``nfirst`` periods, ``(sx, sy)``
     for ``k`` periods, then (``brake``) braking to rest. Robot time ``t_g = g h`` meets grid column
     ``g0 + g``; obstacles ``act[:nact]`` only; ``clr`` the bound so far; ``work`` (3, N) and ``qbuf``
-    (m + 1, 3) scratch.
+    (m + 1, 3) scratch; on an obstacle failure ``info`` receives (obstacle, interval index).
 
     Period by period, each obstacle is first tested over the whole period: with ``L'`` the larger
     end-point speed (robot speed is convex on a period), every distance in the period is at least
@@ -243,7 +255,7 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
         npy = py + vy * dt + 0.5 * uy * dt * dt
         nvx = vx + ux * dt
         nvy = vy + uy * dt
-        if math.hypot(nvx, nvy) <= REST_SNAP * (math.hypot(vx, vy) + math.hypot(ux, uy) * dt) or last:
+        if last or snaps(vx, vy, ux, uy, nvx, nvy, dt):
             nvx = 0.0
             nvy = 0.0
         sp_end = norm(nvx, nvy)
@@ -274,6 +286,7 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
                 qbuf[sub, 2] = norm(vx + ux * tau, vy + uy * tau)
             qbuf[m, 2] = sp_end
             first_bad = m + 1
+            bad_i = -1
             for ii in range(nact):
                 i = act[ii]
                 if work[2, i] == 0.0:
@@ -288,10 +301,13 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
                     d0 = d1
                     if bound <= margin:
                         first_bad = sub
+                        bad_i = i
                         break
                     if bound < clr:
                         clr = bound
             if first_bad <= m:
+                info[0] = bad_i
+                info[1] = g + first_bad - 1
                 return 1, margin, period * dt + (first_bad - 1) * h, px, py, vx, vy, period
         for ii in range(nact):
             i = act[ii]
@@ -333,6 +349,64 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
 
 
 @njit(cache=True, fastmath=False)
+def _probe(px, py, vx, vy, k, sx, sy, a, dt, m, margin, B, g0, G, w, R, i, gq):
+    """Is the T1 bound of interval ``gq`` of maneuver "``(sx, sy)`` for ``k`` periods, then brake"
+    against obstacle ``i`` at most the margin? The arithmetic of :func:`moving_phase` (periods
+    integrated up to the one holding the interval), so a True is a genuine failure of the maneuver.
+    Used with the interval where the same maneuver failed from the previous candidate state."""
+    h = dt / m
+    pq = gq // m
+    sub = gq - pq * m
+    if gq + 1 >= G:
+        return False
+    period = 0
+    while True:
+        speed = math.hypot(vx, vy)
+        last = False
+        if period < k:
+            ux = sx
+            uy = sy
+        elif speed > 0.0:
+            c = min(a, speed / dt)
+            ux = -(c / speed) * vx
+            uy = -(c / speed) * vy
+            last = speed <= a * dt
+        else:
+            return False                     # at rest before that interval
+        npx = px + vx * dt + 0.5 * ux * dt * dt
+        npy = py + vy * dt + 0.5 * uy * dt * dt
+        nvx = vx + ux * dt
+        nvy = vy + uy * dt
+        if last or snaps(vx, vy, ux, uy, nvx, nvy, dt):
+            nvx = 0.0
+            nvy = 0.0
+        if period == pq:
+            if sub == 0:
+                x0 = px
+                y0 = py
+                s0 = norm(vx, vy)
+            else:
+                tau = sub * h
+                x0 = px + vx * tau + 0.5 * ux * (tau * tau)
+                y0 = py + vy * tau + 0.5 * uy * (tau * tau)
+                s0 = norm(vx + ux * tau, vy + uy * tau)
+            if sub + 1 < m:
+                tau = (sub + 1) * h
+                x1 = px + vx * tau + 0.5 * ux * (tau * tau)
+                y1 = py + vy * tau + 0.5 * uy * (tau * tau)
+                s1 = norm(vx + ux * tau, vy + uy * tau)
+            else:
+                x1 = npx
+                y1 = npy
+                s1 = norm(nvx, nvy)
+            d0 = norm(x0 - B[i, g0 + gq, 0], y0 - B[i, g0 + gq, 1])
+            d1 = norm(x1 - B[i, g0 + gq + 1, 0], y1 - B[i, g0 + gq + 1, 1])
+            return 0.5 * (d0 + d1 - (max(s0, s1) + w[i]) * h) - R[i] <= margin
+        px, py, vx, vy = npx, npy, nvx, nvy
+        period += 1
+
+
+@njit(cache=True, fastmath=False)
 def _stop_point(px, py, vx, vy, k, sx, sy, a, dt, m, G):
     """Where maneuver "``(sx, sy)`` for ``k`` periods, then brake" comes to rest, and after how many
     periods: the period arithmetic of :func:`moving_phase` (bit for bit) without its samples.
@@ -357,7 +431,7 @@ def _stop_point(px, py, vx, vy, k, sx, sy, a, dt, m, G):
         npy = py + vy * dt + 0.5 * uy * dt * dt
         nvx = vx + ux * dt
         nvy = vy + uy * dt
-        if math.hypot(nvx, nvy) <= REST_SNAP * (math.hypot(vx, vy) + math.hypot(ux, uy) * dt) or last:
+        if last or snaps(vx, vy, ux, uy, nvx, nvy, dt):
             nvx = 0.0
             nvy = 0.0
         px, py, vx, vy = npx, npy, nvx, nvy
@@ -374,7 +448,7 @@ def _admitted(vx, vy, ux, uy, k, dt, vmax):
     for _ in range(k):
         nx = wx + ux * dt
         ny = wy + uy * dt
-        if math.hypot(nx, ny) <= REST_SNAP * (math.hypot(wx, wy) + math.hypot(ux, uy) * dt):
+        if snaps(wx, wy, ux, uy, nx, ny, dt):
             nx = 0.0
             ny = 0.0
         wx = nx
@@ -401,13 +475,15 @@ def reach(speed, a, dt, vmax, kmax):
 @njit(cache=True, fastmath=False)
 def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0, w, R, has_ws, ws,
                  ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b,
-                 latest=False):
+                 mem, latest=False):
     """Return (index into order of the first certified maneuver or -1, its clearance, maneuvers evaluated,
     latest failure time) for ``state`` at model time ``t0`` (grid column ``g0``; ``G`` samples from there
     bound every maneuver).
 
     The broad phase (:func:`cull`) runs once the first maneuver has failed (a warm-started check
-    usually needs no more). With ``latest``, when no maneuver is certified, the last value is the
+    usually needs no more). ``mem[id]`` = (obstacle, interval) where maneuver ``id = j (K + 1) + k``
+    last failed (-1: none), read and written: from a neighbouring state (the next candidate of a
+    scan) that interval is probed first (:func:`_probe`), which decides most failures at once. With ``latest``, when no maneuver is certified, the last value is the
     latest first-failure time over E(s) (the schemes' best-effort rule; ``inf`` when one is certified,
     ``-inf`` without ``latest``)."""
     h = dt / m
@@ -415,8 +491,10 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
     G = min(G, B.shape[1] - g0)
     work = np.empty((3, N))
     qbuf = np.empty((m + 1, 3))
+    info = np.full(2, -1)
     act = np.arange(N)
     nact = N
+    K1 = mem.shape[0] // units.shape[0]
     low = np.inf
     kmax = 0
     for oi in range(order.shape[0]):
@@ -435,6 +513,14 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
         uy_sw = a * units[j, 1]
         if not _admitted(state[2], state[3], ux_sw, uy_sw, k, dt, vmax):
             continue
+        mid = j * K1 + k
+        oq = mem[mid, 0]
+        if oq >= 0:
+            gq = mem[mid, 1]
+            pq = gq // m
+            if (not latest or pq * dt + (gq - pq * m) * h <= best_t) and _probe(
+                    state[0], state[1], state[2], state[3], k, ux_sw, uy_sw, a, dt, m, margin, B, g0, G, w, R, oq, gq):
+                continue      # fails (with latest: first failure no later than that interval <= best_t)
         # The rest phase first, when that is likely to decide sooner: after a maneuver that failed
         # only there (the stop points of neighbouring maneuvers lie on the same future paths), and,
         # with ``latest``, when the maneuver stops no later than the latest failure so far (then only
@@ -446,9 +532,13 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
                                      seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
                 if not min(low, rc) > margin:
                     continue          # fails (with latest: no later than t_stop <= best_t)
+                info[0] = -1
                 status, clr, fail_t, px, py, vx, vy, period = moving_phase(
                     state[0], state[1], state[2], state[3], 0, 0.0, 0.0, k, ux_sw, uy_sw, True, a, dt, m, margin,
-                    B, g0, G, w, R, act, nact, work, qbuf, min(low, rc), has_ws, ws, rad)
+                    B, g0, G, w, R, act, nact, work, qbuf, info, min(low, rc), has_ws, ws, rad)
+                if info[0] >= 0:
+                    mem[mid, 0] = info[0]
+                    mem[mid, 1] = info[1]
                 if status == 2:
                     return -2, 0.0, oi, -np.inf
                 if status == 0:
@@ -456,9 +546,13 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
                 else:
                     rest_first = False
                 continue
+        info[0] = -1
         status, clr, fail_t, px, py, vx, vy, period = moving_phase(
             state[0], state[1], state[2], state[3], 0, 0.0, 0.0, k, ux_sw, uy_sw, True, a, dt, m, margin,
-            B, g0, G, w, R, act, nact, work, qbuf, low, has_ws, ws, rad)
+            B, g0, G, w, R, act, nact, work, qbuf, info, low, has_ws, ws, rad)
+        if info[0] >= 0:
+            mem[mid, 0] = info[0]
+            mem[mid, 1] = info[1]
         if status == 2:
             return -2, 0.0, oi, -np.inf   # grid too short (caller grows it)
         if status == 0:
@@ -495,6 +589,11 @@ def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, r
     N = R.shape[0]
     work = np.empty((3, N))
     qbuf = np.empty((m + 1, 3))
+    info = np.full(2, -1)
+    kmax = 0
+    for oi in range(order.shape[0]):
+        kmax = max(kmax, order[oi, 1])
+    mem = np.full((units.shape[0] * (kmax + 1), 2), -1)   # where each maneuver failed last (shared)
     act = np.arange(N)
     checked = 0
     for c in range(controls.shape[0]):
@@ -504,7 +603,7 @@ def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, r
         uy = controls[c, 1]
         status, tc, ft, px, py, vx, vy, per = moving_phase(
             state[0], state[1], state[2], state[3], 1, ux, uy, 0, 0.0, 0.0, False, a, dt, m, margin,
-            B, 0, m + 1, w, R, act, N, work, qbuf, np.inf, has_ws, ws, rad)
+            B, 0, m + 1, w, R, act, N, work, qbuf, info, np.inf, has_ws, ws, rad)
         if status == 2:
             return -2, -1, 0.0, 0.0, checked
         if want[c] and status == 1:
@@ -518,14 +617,15 @@ def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, r
         ny = state[1] + state[3] * dt + 0.5 * uy * dt * dt
         nvx = state[2] + ux * dt
         nvy = state[3] + uy * dt
-        if math.hypot(nvx, nvy) <= REST_SNAP * (math.hypot(state[2], state[3]) + math.hypot(ux, uy) * dt):
+        if snaps(state[2], state[3], ux, uy, nvx, nvy, dt):
             nvx = 0.0
             nvy = 0.0
         s1 = np.array([nx, ny, nvx, nvy])
         checked += 1
+        lat = want[c] and status == 0
         idx, clr, n, late = check_kernel(s1, a, dt, vmax, rad, m, margin, units, order, B, m, G, dt, w1, R, has_ws,
                                          ws, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
-                                         seg_ta, seg_tb, seg_a, seg_b, want[c] and status == 0)
+                                         seg_ta, seg_tb, seg_a, seg_b, mem, lat)
         if idx == -2:
             return -2, -1, 0.0, 0.0, checked
         if want[c] and status == 0:

@@ -330,7 +330,7 @@ class ICSChecker:
         vmax = -1.0 if robot.v_max is None else robot.v_max
         idx, clr, n, late = check_kernel(s, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin, fam._units,  # type: ignore[attr-defined]
                                          order, B, at * m, periods * m + 1, at * robot.dt, w, R, has_ws, wsa, *trace,
-                                         latest)
+                                         np.full((fam.directions * (fam.swerve_steps + 1), 2), -1), latest)
         if idx == -2:  # pragma: no cover - the period bound above is generous
             return None
         if latest:

@@ -217,14 +217,18 @@ class SampledPrediction(Prediction):
 
     def speed_bound_from(self, t0: float) -> float:
         """The tail speed and the speeds of the segments still ahead at ``t0`` (ending after it)."""
-        if t0 <= 0.0 or self.times.shape[0] < 2:
-            return self.speed_bound
-        ahead = self.times[1:] > t0
-        w = float(math.hypot(self.tail_velocity[0], self.tail_velocity[1]))
-        if ahead.any():
-            seg = np.diff(self.samples, axis=0)[ahead]
-            w = max(w, float((np.hypot(seg[:, 0], seg[:, 1]) / np.diff(self.times)[ahead]).max()))
-        return w
+        t = self.times
+        if t.shape[0] < 2 or t0 < t[1]:
+            return self.speed_bound          # every segment is still ahead
+        got = self.__dict__.get("_ahead")
+        if got is None:                      # suffix maxima of the segment speeds, once
+            seg = np.diff(self.samples, axis=0)
+            speeds = np.hypot(seg[:, 0], seg[:, 1]) / np.diff(t)
+            got = (np.maximum.accumulate(speeds[::-1])[::-1], float(math.hypot(self.tail_velocity[0], self.tail_velocity[1])))
+            object.__setattr__(self, "_ahead", got)
+        suffix, tail = got
+        i = int(np.searchsorted(t[1:], t0, side="right"))   # the first segment ending after t0
+        return max(tail, float(suffix[i])) if i < suffix.shape[0] else tail
 
     @property
     def horizon(self) -> float:

@@ -26,6 +26,7 @@ def tvdw_scan(state, controls, a, dt, rad, m, margin, B, G, w, R, has_ws, ws):
     h = dt / m
     work = np.empty((3, N))
     qbuf = np.empty((m + 1, 3))
+    info = np.full(2, -1)
     act = np.arange(N)
     nact = N
     low = np.inf
@@ -35,7 +36,7 @@ def tvdw_scan(state, controls, a, dt, rad, m, margin, B, G, w, R, has_ws, ws):
             nact, low = cull(state[0], state[1], S, D, 0, G, B, w, R, margin, h, act)
         status, clr, ft, px, py, vx, vy, per = moving_phase(
             state[0], state[1], state[2], state[3], 1, controls[c, 0], controls[c, 1], 0, 0.0, 0.0, True,
-            a, dt, m, margin, B, 0, G, w, R, act, nact, work, qbuf, low, has_ws, ws, rad)
+            a, dt, m, margin, B, 0, G, w, R, act, nact, work, qbuf, info, low, has_ws, ws, rad)
         if status == 2:
             return -2, 0.0, c + 1
         if status == 0:
