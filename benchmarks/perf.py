@@ -8,7 +8,10 @@
 * the safety filter's latency on such states, for a nominal that is admissible
   and for one that must be corrected.
 
-Timings are ``time.perf_counter`` around each call; medians over many states.
+Timings are ``time.perf_counter`` around each call; medians over many states (for
+the ICS check, each state's time is the median over several passes, see ``_timed``).
+Every decision and filter call gets a freshly built model, as in a run, so it pays
+for preparing the model (grid, packed traces).
 Prints a table and writes ``perf.json`` (``--out``).
 """
 
@@ -40,32 +43,36 @@ def _states_near(world: S.WorldModel, n: int, rng, v_max: float) -> list[np.ndar
     return out
 
 
-def ics_check_figures(config: BenchmarkConfig, world: S.WorldModel, states, ref_states: int) -> dict:
+def _timed(fn, states, passes: int) -> np.ndarray:
+    """Seconds per call for each state: the median over ``passes`` passes over all the states (a
+    pass is one call per state, in order), which removes the timer's and the machine's spikes."""
+    out = np.empty((passes, len(states)))
+    for p in range(passes):
+        for i, s in enumerate(states):
+            t0 = time.perf_counter()
+            fn(s)
+            out[p, i] = time.perf_counter() - t0
+    return np.median(out, axis=0)
+
+
+def ics_check_figures(config: BenchmarkConfig, world: S.WorldModel, states, ref_states: int,
+                      ref_passes: int = 1) -> dict:
+    """The fast engine (5 passes), the vectorised numpy engine (3) and the reference checker
+    (``ref_passes``) on the same states; each engine in its own loop (interleaving them pollutes caches)."""
     robot = config.robot()
     fast, ref = S.ICSChecker(robot), ReferenceChecker(robot)
     vec = S.ICSChecker(robot, compiled=False)          # the vectorised numpy engine, as a baseline
     fast.check(states[0], world)                         # compile (or load the cached machine code)
-    tf, tv, tr, agree, ics = [], [], [], 0, 0
-    for s in states:                 # each engine in its own loop (interleaving them pollutes caches)
-        t0 = time.perf_counter()
-        v = fast.check(s, world)
-        tf.append(time.perf_counter() - t0)
-        ics += v.is_ics
-    for s in states:
-        t0 = time.perf_counter()
-        vec.check(s, world)
-        tv.append(time.perf_counter() - t0)
-    for s in states[:ref_states]:
-        v = fast.check(s, world)
-        t0 = time.perf_counter()
-        w = ref.check(s, world)
-        tr.append(time.perf_counter() - t0)
-        agree += v.is_ics == w.is_ics
+    tf = _timed(lambda s: fast.check(s, world), states, 5)
+    tv = _timed(lambda s: vec.check(s, world), states, 3)
+    tr = _timed(lambda s: ref.check(s, world), states[:ref_states], ref_passes)
+    agree = sum(fast.check(s, world).is_ics == ref.check(s, world).is_ics for s in states[:ref_states])
+    ics = sum(fast.check(s, world).is_ics for s in states)
     fast_same = np.median(tf[:ref_states])
     return {"states": len(states), "fast_us_median": 1e6 * float(np.median(tf)), "fast_us_p99": 1e6 * float(np.percentile(tf, 99)),
-            "reference_states": ref_states, "reference_us_median": 1e6 * float(np.median(tr)),
+            "reference_states": ref_states, "reference_passes": ref_passes, "reference_us_median": 1e6 * float(np.median(tr)),
             "fast_us_median_same_states": 1e6 * float(fast_same), "speedup_median": float(np.median(tr) / fast_same),
-            "verdicts_agree": agree, "ics_share": ics / len(states),
+            "verdicts_agree": int(agree), "ics_share": ics / len(states),
             "numpy_us_median": 1e6 * float(np.median(tv)), "compiled_over_numpy": float(np.median(tv) / np.median(tf))}
 
 
@@ -161,7 +168,7 @@ def main(argv=None) -> int:
     # (1) 23 linear obstacles in 100 m x 100 m, states near them
     lin = S.WorldModel([S.LinearPrediction(rng.uniform(5, 95, 2), rng.uniform(1, 10) * (lambda a: np.array([np.cos(a), np.sin(a)]))(rng.uniform(0, 2 * np.pi)), 1.0)
                         for _ in range(23)], cfg.workspace())
-    res = {"linear_23": ics_check_figures(cfg, lin, _states_near(lin, a.states, rng, robot.v_max), a.reference_states)}
+    res = {"linear_23": ics_check_figures(cfg, lin, _states_near(lin, a.states, rng, robot.v_max), a.reference_states, 3)}
     # (2) the benchmark's t_F = 5 s world model
     sc = make_scenario(cfg, a.seed)
     bw = world_model(sc.truth(30.0), 5.0)

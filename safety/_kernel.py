@@ -514,8 +514,10 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
         if not _admitted(state[2], state[3], ux_sw, uy_sw, k, dt, vmax):
             continue
         mid = j * K1 + k
+        if mid >= mem.shape[0]:
+            mid = 0                # (a family larger than the memory: share a slot - still sound)
         oq = mem[mid, 0]
-        if oq >= 0:
+        if 0 <= oq < N:
             gq = mem[mid, 1]
             pq = gq // m
             if (not latest or pq * dt + (gq - pq * m) * h <= best_t) and _probe(

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import _kernel
 from . import _validate as V
 from .errors import InvalidInputError
 from .maneuvers import BrakingManeuvers, ManeuverPlan
@@ -180,6 +181,9 @@ class ICSChecker:
         #: use the compiled engine (:mod:`safety._kernel`) in :meth:`check` when the world packs
         self.compiled = bool(compiled)
         self._orders: dict = {}
+        #: where each maneuver last failed (obstacle, interval), read and written by the compiled
+        #: engine as a probe hint; any content is sound (a probe only reports genuine failures)
+        self._mem = np.full((maneuvers.directions * (maneuvers.swerve_steps + 1), 2), -1, dtype=np.int64)
 
     # -- public ----------------------------------------------------------
     def check(self, state: object, world: WorldModel, hint: tuple[int, int] | None = None, *,
@@ -192,7 +196,7 @@ class ICSChecker:
         state of a decision is checked with ``at_period=1`` on the same model and its caches)."""
         s = self.robot.state(state)
         _check_world(world)
-        at = V.integer("at_period", at_period, minimum=0)
+        at = at_period if type(at_period) is int and at_period >= 0 else V.integer("at_period", at_period, minimum=0)
         if self.compiled:
             v = self._check_compiled(s, world, hint, at=at)
             if v is not None:
@@ -306,6 +310,9 @@ class ICSChecker:
         return fam.swerve_steps + math.ceil((speed + a * dt * fam.swerve_steps) / (a * dt)) + 2
 
     def _order(self, hint) -> np.ndarray:
+        got = self._orders.get(hint) if hint is None or type(hint) is tuple else None
+        if got is not None:
+            return got
         fam = self.maneuvers
         h = None if hint is None else fam.validate(hint)
         order = self._orders.get(h)
@@ -318,7 +325,6 @@ class ICSChecker:
     def _check_compiled(self, s: np.ndarray, world: WorldModel, hint, latest: bool = False, at: int = 0):
         """The compiled engine (:mod:`safety._kernel`); None when the world cannot be packed.
         With ``latest``: the latest first-failure time over E(s) (``inf`` if certified) instead of a Verdict."""
-        from ._kernel import check_kernel
         fam, robot = self.maneuvers, self.robot
         order = self._order(hint)
         periods = self._periods(math.hypot(float(s[2]), float(s[3])))
@@ -328,9 +334,9 @@ class ICSChecker:
         B, w, R, has_ws, wsa, trace = cw
         m = self.substeps
         vmax = -1.0 if robot.v_max is None else robot.v_max
-        idx, clr, n, late = check_kernel(s, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin, fam._units,  # type: ignore[attr-defined]
+        idx, clr, n, late = _kernel.check_kernel(s, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin, fam._units,  # type: ignore[attr-defined]
                                          order, B, at * m, periods * m + 1, at * robot.dt, w, R, has_ws, wsa, *trace,
-                                         np.full((fam.directions * (fam.swerve_steps + 1), 2), -1), latest)
+                                         self._mem, latest)
         if idx == -2:  # pragma: no cover - the period bound above is generous
             return None
         if latest:
