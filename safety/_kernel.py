@@ -125,50 +125,72 @@ def _seg_dist(px, py, ax, ay, bx, by):
 
 
 @njit(cache=True, fastmath=False)
+def _trace_distance(i, px, py, ts, enough, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
+                    seg_ta, seg_tb, seg_a, seg_b):
+    """Exact distance (T2) from ``p`` to obstacle ``i``'s trace after ``ts`` - its tail ray, and its
+    segments (clipped at ``ts``) unless their bounding box is farther than ``enough``, whose box
+    distance (a lower bound above ``enough``) may then stand for it."""
+    dt_ = ts - ray_t[i]
+    if dt_ < 0.0:
+        dt_ = 0.0
+    ox = ray_o[i, 0] + ray_v[i, 0] * dt_
+    oy = ray_o[i, 1] + ray_v[i, 1] * dt_
+    qx = px - ox
+    qy = py - oy
+    s = qx * ray_dir[i, 0] + qy * ray_dir[i, 1]
+    if s < 0.0:
+        s = 0.0
+    d = norm(qx - s * ray_dir[i, 0], qy - s * ray_dir[i, 1])
+    if seg_count[i] > 0:
+        gx = max(box_lo[i, 0] - px, px - box_hi[i, 0], 0.0)
+        gy = max(box_lo[i, 1] - py, py - box_hi[i, 1], 0.0)
+        lb = norm(gx, gy)
+        if lb > enough:
+            if lb < d:
+                d = lb
+        else:
+            for k in range(seg_first[i], seg_first[i] + seg_count[i]):
+                ta = seg_ta[k]
+                tb = seg_tb[k]
+                if not tb > ts:
+                    continue
+                ax = seg_a[k, 0]
+                ay = seg_a[k, 1]
+                bx = seg_b[k, 0]
+                by = seg_b[k, 1]
+                if ta < ts and ta > -np.inf:
+                    f = (ts - ta) / (tb - ta)
+                    ax = ax + f * (bx - ax)
+                    ay = ay + f * (by - ay)
+                e = _seg_dist(px, py, ax, ay, bx, by)
+                if e < d:
+                    d = e
+    return d
+
+
+@njit(cache=True, fastmath=False)
 def _rest_clearance(px, py, ts, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
                     seg_ta, seg_tb, seg_a, seg_b):
     """min over obstacles of (trace distance after ts) - R_i; a lower bound above the margin may replace it."""
     best = np.inf
     for i in range(R.shape[0]):
-        dt_ = ts - ray_t[i]
-        if dt_ < 0.0:
-            dt_ = 0.0
-        ox = ray_o[i, 0] + ray_v[i, 0] * dt_
-        oy = ray_o[i, 1] + ray_v[i, 1] * dt_
-        qx = px - ox
-        qy = py - oy
-        s = qx * ray_dir[i, 0] + qy * ray_dir[i, 1]
-        if s < 0.0:
-            s = 0.0
-        d = norm(qx - s * ray_dir[i, 0], qy - s * ray_dir[i, 1])
-        if seg_count[i] > 0:
-            gx = max(box_lo[i, 0] - px, px - box_hi[i, 0], 0.0)
-            gy = max(box_lo[i, 1] - py, py - box_hi[i, 1], 0.0)
-            lb = norm(gx, gy)
-            if lb > R[i] + margin:
-                if lb < d:
-                    d = lb
-            else:
-                for k in range(seg_first[i], seg_first[i] + seg_count[i]):
-                    ta = seg_ta[k]
-                    tb = seg_tb[k]
-                    if not tb > ts:
-                        continue
-                    ax = seg_a[k, 0]
-                    ay = seg_a[k, 1]
-                    bx = seg_b[k, 0]
-                    by = seg_b[k, 1]
-                    if ta < ts and math.isfinite(ta):
-                        f = (ts - ta) / (tb - ta)
-                        ax = ax + f * (bx - ax)
-                        ay = ay + f * (by - ay)
-                    e = _seg_dist(px, py, ax, ay, bx, by)
-                    if e < d:
-                        d = e
-        c = d - R[i]
+        c = _trace_distance(i, px, py, ts, R[i] + margin, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
+                            box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b) - R[i]
         if c < best:
             best = c
     return best
+
+
+@njit(cache=True, fastmath=False)
+def rest_distances(px, py, ts, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
+                   seg_ta, seg_tb, seg_a, seg_b):
+    """Every obstacle's exact trace distance after ``ts`` from ``p`` (for certificates)."""
+    N = ray_t.shape[0]
+    out = np.empty(N)
+    for i in range(N):
+        out[i] = _trace_distance(i, px, py, ts, np.inf, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
+                                 box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+    return out
 
 
 @njit(cache=True, fastmath=False)
@@ -635,3 +657,23 @@ def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, r
         if idx >= 0:
             return c, idx, clr, tc, checked
     return -1, -1, -np.inf, -np.inf, checked
+
+
+@njit(cache=True, fastmath=False)
+def speeds_from(t0, kind, first, count, xp, fx, fy, base, tail_speed):
+    """``SampledPrediction.speed_bound_from(t0)`` for every obstacle of a model at once (same
+    arithmetic: the tail speed and ``hypot(dx, dy) / dt`` of the segments ending after ``t0``);
+    ``base`` (the speed bounds) for the other kinds and when every segment is still ahead."""
+    N = kind.shape[0]
+    out = base.copy()
+    for i in range(N):
+        a = first[i]
+        n = count[i]
+        if kind[i] != 1 or n < 2 or t0 < xp[a + 1]:
+            continue
+        w = tail_speed[i]
+        for k in range(a, a + n - 1):
+            if xp[k + 1] > t0:
+                w = max(w, np.hypot(fx[k + 1] - fx[k], fy[k + 1] - fy[k]) / (xp[k + 1] - xp[k]))
+        out[i] = w
+    return out

@@ -140,6 +140,12 @@ def certify(checker: ICSChecker, state: object, control: object, world: WorldMod
         raise InvalidInputError("world", world, "a WorldModel")
     if not robot.control_ok(u):
         return Refusal("control_bound", f"|u| = {float(np.hypot(*u))} exceeds a_max = {robot.a_max}")
+    if checker.compiled:   # the admissible case in one compiled call (the same tests as below)
+        got = checker.first_admissible(s, u[None, :], world, hint=hint)
+        if got is not None and got[0] == 0:
+            cert = build_certificate(checker, s, u, got[1].witness, world)  # type: ignore[union-attr]
+            if cert.clearance > checker.margin:
+                return cert
     s1 = robot.step(s, u)
     if not robot.speed_ok(float(np.hypot(s1[2], s1[3]))):
         return Refusal("speed_bound", f"next speed {float(np.hypot(s1[2], s1[3]))} exceeds v_max = {robot.v_max}")
@@ -195,7 +201,11 @@ def build_certificate(checker: ICSChecker, s: np.ndarray, u: np.ndarray, witness
         B = frame.obs_pos
         dist = np.hypot(pos[None, :, 0] - B[..., 0], pos[None, :, 1] - B[..., 1])              # (N, G)
         bound = 0.5 * (dist[:, :-1] + dist[:, 1:] - (lspeed[None, :] + w[:, None]) * h) - frame.R[:, None]
-        if frame.pack is not None:   # exact distances (no lower-bound shortcut: enough = inf)
+        cw = checker._compiled_world(world, P) if checker.compiled else None
+        if cw is not None:           # exact distances (no lower-bound shortcut: enough = inf), compiled
+            from ._kernel import rest_distances
+            rest = rest_distances(float(end[0]), float(end[1]), float(times[-1]), *cw[5])
+        elif frame.pack is not None:
             rest = frame.pack.rest_distances(end[None, :2], np.array([times[-1]]), np.full(N, np.inf))[0]
         else:
             rest = np.array([float(o.trace_distances(end[None, :2], np.array([times[-1]]))[0]) for o in obs])

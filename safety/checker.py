@@ -37,7 +37,7 @@ from . import _validate as V
 from .errors import InvalidInputError
 from .maneuvers import BrakingManeuvers, ManeuverPlan
 from .robot import PointMass
-from .world import WorldModel
+from .world import SampledPrediction, WorldModel
 
 __all__ = ["ICSChecker", "Verdict", "DEFAULT_MARGIN", "DEFAULT_SUBSTEPS"]
 
@@ -650,7 +650,15 @@ def _speeds_from(world: WorldModel, t0: float) -> np.ndarray:
     key = ("w", t0)
     got = world._cache.get(key)
     if got is None:
-        got = np.array([o.speed_bound_from(t0) for o in world.obstacles], dtype=float)
+        motion = world._cache.get("motion")
+        if motion is not None:   # every prediction a built-in kind: one compiled pass
+            obs = world.obstacles
+            base = np.array([o.speed_bound for o in obs], dtype=float)
+            tail = np.array([math.hypot(o.tail_velocity[0], o.tail_velocity[1]) if type(o) is SampledPrediction else 0.0
+                             for o in obs])
+            got = _kernel.speeds_from(t0, *motion[:6], base, tail)
+        else:
+            got = np.array([o.speed_bound_from(t0) for o in world.obstacles], dtype=float)
         world._cache[key] = got
     return got
 

@@ -19,10 +19,11 @@ closest admissible control it finds, with its certificate:
    certified path ("u for one period, then its witness maneuver"), linearised
    in ``u`` around it (sample positions and rest point, by finite differences)
    and tightened by the Lipschitz loss ``L h / 2`` and a buffer. ``|u| <= a_max``
-   is a second-order cone; the problem is built once with parameters (cvxpy,
-   Clarabel). The certifier decides: the projection is kept only if
-   :func:`safety.certify` accepts it, else the segment back to the best control
-   is bisected for the certified point nearest the nominal.
+   is a second-order cone; the 2-variable SOCP goes to Clarabel directly. The
+   certifier decides: the projection is kept only if it is admissible, else the
+   segment back to the best control is bisected for the admissible point
+   nearest the nominal (points are tested without building certificates; the
+   chosen one is certified by :func:`safety.certify`).
 4. **In ICS_E** (nothing admissible): a documented best effort - the kernel
    control whose first predicted collision comes latest - with ``certificate =
    None`` and a reason saying so. A certificate returned is always one that
@@ -90,15 +91,32 @@ class SafetyFilter:
 
     # -- the convex program, built once ---------------------------------------
     def _program(self):
+        """The fixed parts of the projection's conic form (Clarabel's ``min 1/2 u'Pu + q'u`` s.t.
+        ``A u + s = b``, ``s`` in K): ``P = 2 I`` (``|u - u_nom|^2`` less a constant), and the cone
+        rows ``(a_max, u) in SOC(3)`` written as ``s = (a_max, 0, 0) - [[0, 0], [-1, 0], [0, -1]] u``."""
         if self._qp is None:
-            import cvxpy as cp
-            u = cp.Variable(2)
-            nom = cp.Parameter(2)
-            A = cp.Parameter((self.max_constraints, 2))
-            b = cp.Parameter(self.max_constraints)
-            prob = cp.Problem(cp.Minimize(cp.sum_squares(u - nom)), [cp.norm(u, 2) <= self.robot.a_max, A @ u <= b])
-            self._qp = (prob, u, nom, A, b)
+            import clarabel
+            from scipy import sparse
+            settings = clarabel.DefaultSettings()
+            settings.verbose = False
+            P = sparse.triu(sparse.csc_matrix(2.0 * np.eye(2))).tocsc()
+            soc_A = np.array([[0.0, 0.0], [-1.0, 0.0], [0.0, -1.0]])
+            soc_b = np.array([self.robot.a_max, 0.0, 0.0])
+            self._qp = (clarabel, sparse, settings, P, soc_A, soc_b)
         return self._qp
+
+    def _solve(self, target: np.ndarray, A: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+        """``argmin |u - target|^2`` s.t. ``|u| <= a_max`` and ``A u <= b`` (Clarabel, directly:
+        a 2-variable SOCP, where a modelling layer's per-call compilation would cost ~30x the
+        solve; ``tests/test_filter.py`` checks it against the same program stated in cvxpy)."""
+        clarabel, sparse, settings, P, soc_A, soc_b = self._program()
+        AA = sparse.csc_matrix(np.vstack([A, soc_A]))
+        bb = np.concatenate([b, soc_b])
+        cones = ([clarabel.NonnegativeConeT(len(b))] if len(b) else []) + [clarabel.SecondOrderConeT(3)]
+        sol = clarabel.DefaultSolver(P, -2.0 * np.asarray(target, float), AA, bb, cones, settings).solve()
+        if str(sol.status) not in ("Solved", "AlmostSolved"):
+            return None
+        return np.array(sol.x, float)
 
     # -- public -----------------------------------------------------------
     def filter(self, state: object, u_nominal: object, world: WorldModel) -> FilterResult:
@@ -116,10 +134,8 @@ class SafetyFilter:
         here = checker.check(s, world)
         if here.is_ics:
             return self._best_effort(s, world, refusal)
-        plan = checker.maneuvers.plan(robot, s)
-        i = checker.maneuvers.index(here.witness)
-        u_ref = plan.controls[0, i] if plan.n_periods[i] else np.zeros(2)
-        best = certify(checker, s, u_ref, world, hint=checker.maneuvers.tail(here.witness))
+        u_ref = self._first_control(s, here.witness)  # type: ignore[arg-type]
+        best = certify(checker, s, u_ref, world, hint=checker.maneuvers.tail(here.witness))  # type: ignore[arg-type]
         if not best.ok:  # pragma: no cover - T6 says this cannot happen (rounding aside)
             return self._best_effort(s, world, refusal)
         # 2. pool controls nearer the nominal than the best so far, nearest first (bounded budget)
@@ -128,13 +144,39 @@ class SafetyFilter:
             c = certify(checker, s, found[0], world, hint=found[1])
             if c.ok:
                 best = c
-        # 3. the projection towards the nominal, linearised around the best certified control
+        # 3. the projection towards the nominal, linearised around the best certified control;
+        # candidate points are tested (admissibility only), the chosen one certified at the end
         if float(np.hypot(*(best.control - target))) > 1e-9:
             better = self._project(s, target, best.control, best, world)
             if better is not None:
-                best = better
+                c = certify(checker, s, better[0], world, hint=better[1])
+                if c.ok:
+                    best = c
         return FilterResult(best.control.copy(), best, True, f"nominal refused ({refusal.reason}); "
                             f"nearest certified control", refusal)
+
+    def _first_control(self, s: np.ndarray, witness: tuple[int, int]) -> np.ndarray:
+        """The first control of maneuver ``witness`` from ``s``, with the arithmetic of
+        :func:`safety.maneuvers.integrate`: ``u_j`` for a swerve, ``-(c / |v|) v`` for the brake."""
+        j, k = witness
+        robot = self.robot
+        if k >= 1:
+            return self.checker.maneuvers.swerve_control(robot, j)
+        sp = float(np.hypot(s[2], s[3]))
+        if sp == 0.0:
+            return np.zeros(2)
+        c = min(robot.a_max, sp / robot.dt)
+        return -(c / sp) * s[2:]
+
+    def _admissible(self, s: np.ndarray, u: np.ndarray, world: WorldModel, hint) -> tuple[int, int] | None:
+        """The witness of ``u``'s next state when ``u`` is admissible (the tests of :func:`certify`,
+        without building a certificate), else None."""
+        checker = self.checker
+        got = checker.first_admissible(s, u[None, :], world, hint=hint)
+        if got is not None:
+            return got[1].witness if got[0] == 0 else None  # type: ignore[union-attr]
+        c = certify(checker, s, u, world, hint=hint)
+        return c.witness if c.ok else None  # type: ignore[union-attr]
 
     # -- steps -------------------------------------------------------------
     def _nearest_in_pool(self, s: np.ndarray, target: np.ndarray, world: WorldModel, within: float):
@@ -189,9 +231,9 @@ class SafetyFilter:
         h = robot.dt / checker.substeps
         rows, rhs, slack = [], [], []
         Lmax = float(np.max(cert.robot_speed_bounds)) if len(cert.robot_speed_bounds) else 0.0
-        for o in world.obstacles:
-            b = o.positions(times)
-            diff = P0 - b
+        B = world.centres(times)
+        for i, o in enumerate(world.obstacles):
+            diff = P0 - B[i]
             d = np.hypot(*diff.T)
             n = diff / np.maximum(d, 1e-12)[:, None]
             need = robot.radius + o.radius + checker.margin + 0.5 * (Lmax + o.speed_bound) * h + self.buffer
@@ -216,20 +258,14 @@ class SafetyFilter:
         return A[keep], bb[keep]
 
     def _project(self, s, target, u0, cert, world):
-        """The certified control nearest ``target`` found from ``u0``: the QP's solution if certified,
-        else the best certified point of bisections from ``u0`` towards it and towards ``target``."""
+        """The admissible control nearest ``target`` found from ``u0``, with its witness: the QP's
+        solution if admissible, else the best admissible point of bisections from ``u0`` towards it
+        and towards ``target``; None if none is nearer than ``u0``."""
         A, b = self._constraints(s, u0, cert, world)
-        prob, u, nom, Ap, bp = self._program()
-        K = self.max_constraints
-        Af = np.zeros((K, 2))
-        bf = np.full(K, 1e6)
-        Af[: len(A)], bf[: len(b)] = A, b
-        nom.value, Ap.value, bp.value = target, Af, bf
         ends = []
         try:
-            prob.solve(solver="CLARABEL")
-            if u.value is not None:
-                cand = np.array(u.value, float)
+            cand = self._solve(target, A, b)
+            if cand is not None:
                 na = float(np.hypot(*cand))
                 ends.append(cand * (self.robot.a_max / na) if na > self.robot.a_max else cand)
         except Exception:  # a solver failure only loses the refinement (documented)
@@ -237,22 +273,22 @@ class SafetyFilter:
         ends.append(np.asarray(target, float))
         best, d_best = None, float(np.hypot(*(u0 - target)))
         for end in ends:
-            c = certify(self.checker, s, end, world, hint=cert.witness)
-            if c.ok:
+            wit = self._admissible(s, end, world, cert.witness)
+            if wit is not None:
                 d = float(np.hypot(*(end - target)))
                 if d < d_best:
-                    best, d_best = c, d
+                    best, d_best = (end, wit), d
                 continue
             lo, hi = 0.0, 1.0
             for _ in range(self.bisections):
                 mid = 0.5 * (lo + hi)
                 x = u0 + mid * (end - u0)
-                c = certify(self.checker, s, x, world, hint=cert.witness)
-                if c.ok:
+                wit = self._admissible(s, x, world, cert.witness)
+                if wit is not None:
                     lo = mid
                     d = float(np.hypot(*(x - target)))
                     if d < d_best:
-                        best, d_best = c, d
+                        best, d_best = (x, wit), d
                 else:
                     hi = mid
         return best

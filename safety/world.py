@@ -17,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import struct
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
@@ -487,36 +488,31 @@ class WorldModel:
     def digest(self) -> str:
         """SHA-256 of a canonical binary form of :meth:`to_dict` (keys sorted, every number as
         little-endian float64): binds a certificate to this model. Equal models (also after a
-        JSON round trip, which is exact) have equal digests."""
+        JSON round trip, which is exact) have equal digests. The bytes are those of
+        :func:`_canonical` over ``{"obstacles": [...], "workspace": ...}``; the built-in kinds are
+        written directly (the same bytes, ``tests/test_certificates.py`` checks it)."""
         if not self._digest:
-            h = hashlib.sha256()
-
-            def feed(x) -> None:
-                if isinstance(x, dict):
-                    h.update(b"{")
-                    for k in sorted(x):
-                        h.update(k.encode() + b":")
-                        feed(x[k])
-                    h.update(b"}")
-                elif isinstance(x, str):
-                    h.update(b"s" + x.encode() + b";")
-                elif x is None:
-                    h.update(b"n;")
-                elif isinstance(x, (list, tuple)) and any(isinstance(e, dict) for e in x):
-                    h.update(b"[" + str(len(x)).encode())
-                    for e in x:
-                        feed(e)
-                    h.update(b"]")
-                elif isinstance(x, (list, tuple, np.ndarray)):
-                    a = np.asarray(x, dtype="<f8")
-                    h.update(b"a" + str(a.shape).encode() + a.tobytes())
-                else:
-                    h.update(b"f" + np.float64(x).astype("<f8").tobytes())
-
-            feed({"obstacles": [_raw(o) for o in self.obstacles],
-                  "workspace": None if self.workspace is None else self.workspace.to_dict()})
-            self._digest.append(h.hexdigest())
+            parts: list[bytes] = [b"{obstacles:"]
+            obs = self.obstacles
+            if obs:
+                parts.append(b"[" + str(len(obs)).encode())
+                for o in obs:
+                    _raw_bytes(o, parts)
+                parts.append(b"]")
+            else:
+                _canonical([], parts)
+            parts.append(b"workspace:")
+            _canonical(None if self.workspace is None else self.workspace.to_dict(), parts)
+            parts.append(b"}")
+            self._digest.append(hashlib.sha256(b"".join(parts)).hexdigest())
         return self._digest[0]
+
+    def _digest_generic(self) -> str:
+        """:meth:`digest` by the generic encoder alone (the definition; for tests)."""
+        parts: list[bytes] = []
+        _canonical({"obstacles": [_raw(o) for o in self.obstacles],
+                    "workspace": None if self.workspace is None else self.workspace.to_dict()}, parts)
+        return hashlib.sha256(b"".join(parts)).hexdigest()
 
 
 def _motion(world: "WorldModel") -> tuple | None:
@@ -551,6 +547,56 @@ def _motion(world: "WorldModel") -> tuple | None:
     xp = np.concatenate(knots) if knots else np.zeros(0)
     fp = np.concatenate(vals) if vals else np.zeros((0, 2))
     return kind, first, count, xp, np.ascontiguousarray(fp[:, 0]), np.ascontiguousarray(fp[:, 1]), par
+
+
+def _canonical(x, out: list) -> None:
+    """The canonical binary form: dicts ``{`` key ``:`` value ... ``}`` with sorted keys, strings
+    ``s...;``, ``None`` ``n;``, lists of dicts ``[n ... ]``, arrays and lists of numbers ``a(shape)``
+    + little-endian float64 bytes, numbers ``f`` + 8 bytes."""
+    if isinstance(x, dict):
+        out.append(b"{")
+        for k in sorted(x):
+            out.append(k.encode() + b":")
+            _canonical(x[k], out)
+        out.append(b"}")
+    elif isinstance(x, str):
+        out.append(b"s" + x.encode() + b";")
+    elif x is None:
+        out.append(b"n;")
+    elif isinstance(x, (list, tuple)) and any(isinstance(e, dict) for e in x):
+        out.append(b"[" + str(len(x)).encode())
+        for e in x:
+            _canonical(e, out)
+        out.append(b"]")
+    elif isinstance(x, (list, tuple, np.ndarray)):
+        a = np.asarray(x, dtype="<f8")
+        out.append(b"a" + str(a.shape).encode() + a.tobytes())
+    else:
+        out.append(b"f" + np.float64(x).astype("<f8").tobytes())
+
+
+def _arr(x) -> bytes:
+    a = np.asarray(x, dtype="<f8")
+    return b"a" + str(a.shape).encode() + a.tobytes()
+
+
+def _flt(x) -> bytes:
+    return b"f" + struct.pack("<d", float(x))
+
+
+def _raw_bytes(o: "Prediction", out: list) -> None:
+    """``_canonical(_raw(o))`` written directly for the built-in kinds (keys in sorted order)."""
+    if isinstance(o, LinearPrediction):
+        out += [b"{kind:slinear;position:", _arr(o.position0), b"radius:", _flt(o.radius), b"velocity:",
+                _arr(o.velocity), b"}"]
+    elif isinstance(o, SampledPrediction):
+        out += [b"{kind:ssampled;positions:", _arr(o.samples), b"radius:", _flt(o.radius), b"tail_velocity:",
+                _arr(o.tail_velocity), b"times:", _arr(o.times), b"}"]
+    elif isinstance(o, PeriodicPrediction):
+        out += [b"{kind:speriodic;phase:", _flt(o.phase), b"radius:", _flt(o.radius), b"speed:", _flt(o.speed),
+                b"vertices:", _arr(o.vertices), b"}"]
+    else:
+        _canonical(_raw(o), out)
 
 
 def _raw(o: Prediction) -> dict:

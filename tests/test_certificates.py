@@ -131,3 +131,12 @@ def test_every_certificate_is_accepted_and_a_stronger_claim_is_not(robot, world,
     lie = dataclasses.replace(c, clearance=true_bound + data.draw(st.floats(1e-6, 10.0)))
     with pytest.raises(CertificateRejected):
         check_certificate(lie, world)
+
+
+@given(sst.worlds(max_obstacles=5))
+def test_the_digest_is_the_canonical_form_written_fast(world):
+    """WorldModel.digest writes the built-in kinds' bytes directly; they must be exactly the
+    generic canonical encoder's (the definition), before and after a JSON round trip."""
+    assert world.digest() == world._digest_generic()
+    again = S.WorldModel.from_dict(json.loads(json.dumps(world.to_dict())))
+    assert again.digest() == world.digest()

@@ -124,3 +124,25 @@ def test_filter_bad_input():
         S.SafetyFilter("checker")
     with pytest.raises(S.InvalidInputError, match="rings"):
         S.SafetyFilter(S.ICSChecker(ROBOT), rings=0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-3, 3)), max_size=12),
+       st.tuples(st.floats(-6, 6), st.floats(-6, 6)))
+def test_the_projection_solves_the_stated_program(rows, target):
+    """The filter's direct Clarabel form = ``min |u - u_nom|^2  s.t. |u| <= a_max, A u <= b`` stated
+    in cvxpy (feasible instances: u = 0 satisfies A u <= b when b >= 0)."""
+    import cvxpy as cp
+    filt = S.SafetyFilter(S.ICSChecker(ROBOT))
+    A = np.array([r[:2] for r in rows]).reshape(-1, 2)
+    b = np.abs(np.array([r[2] for r in rows]))
+    u = cp.Variable(2)
+    cons = [cp.norm(u, 2) <= ROBOT.a_max] + ([A @ u <= b] if len(b) else [])
+    cp.Problem(cp.Minimize(cp.sum_squares(u - np.array(target))), cons).solve(solver="CLARABEL")
+    got = filt._solve(np.array(target), A, b)
+    assert got is not None
+    # both interior-point solutions, to the solvers' tolerance (the certifier then decides)
+    assert np.allclose(got, u.value, atol=1e-3)
+    assert np.hypot(*got) <= ROBOT.a_max + 1e-6 and np.all(A @ got <= b + 1e-6)
+    f = lambda x: float(np.sum((x - np.array(target)) ** 2))
+    assert abs(f(got) - f(u.value)) <= 1e-5 * (1 + f(u.value))
