@@ -677,3 +677,51 @@ def speeds_from(t0, kind, first, count, xp, fx, fy, base, tail_speed):
                 w = max(w, np.hypot(fx[k + 1] - fx[k], fy[k + 1] - fy[k]) / (xp[k + 1] - xp[k]))
         out[i] = w
     return out
+
+
+@njit(cache=True, fastmath=False)
+def integrate_one(px, py, vx, vy, ux0, uy0, k, a, dt, vcap, cap):
+    """:func:`safety.maneuvers.integrate` for one row ("``u`` for ``k`` periods, then brake to rest"),
+    with exactly its arithmetic (zoh_step, the brake ``-(c / |v|) v``, the last brake landing at
+    rest): (period starts (P + 1, 4), controls (P, 2), P, admitted); ``vcap <= 0``: no cap."""
+    starts = np.empty((cap + 1, 4))
+    controls = np.empty((cap, 2))
+    starts[0, 0] = px
+    starts[0, 1] = py
+    starts[0, 2] = vx
+    starts[0, 3] = vy
+    speed = math.hypot(vx, vy)
+    admitted = True
+    period = 0
+    while period < cap:
+        swerving = k > period
+        if not swerving and not speed > 0.0:
+            break
+        last = False
+        if swerving:
+            ux = ux0
+            uy = uy0
+        else:
+            c = min(a, speed / dt)
+            ux = -(c / speed) * vx
+            uy = -(c / speed) * vy
+            last = speed <= a * dt
+        npx = px + vx * dt + 0.5 * ux * dt * dt
+        npy = py + vy * dt + 0.5 * uy * dt * dt
+        nvx = vx + ux * dt
+        nvy = vy + uy * dt
+        if last or snaps(vx, vy, ux, uy, nvx, nvy, dt):
+            nvx = 0.0
+            nvy = 0.0
+        px, py, vx, vy = npx, npy, nvx, nvy
+        speed = math.hypot(vx, vy)
+        if swerving and vcap > 0.0 and not speed <= vcap:
+            admitted = False
+        controls[period, 0] = ux
+        controls[period, 1] = uy
+        period += 1
+        starts[period, 0] = px
+        starts[period, 1] = py
+        starts[period, 2] = vx
+        starts[period, 3] = vy
+    return starts[: period + 1], controls[:period], period, admitted

@@ -173,6 +173,19 @@ def integrate(robot: PointMass, state: np.ndarray, u_first: np.ndarray, ks: np.n
     same arithmetic as :meth:`PointMass.step`).
     """
     M = u_first.shape[0]
+    if M == 1 and np.ndim(state) == 1:   # one row (certificates, the filter): compiled, same arithmetic
+        from ._kernel import integrate_one
+        st = np.asarray(state, float)
+        k = int(ks[0])
+        speed = float(np.hypot(st[2], st[3]))
+        cap = k + int(np.ceil((speed + robot.a_max * robot.dt * k) / (robot.a_max * robot.dt))) + 2
+        vcap = -1.0 if robot.v_max is None else robot.v_max * (1.0 + 1e-9)
+        starts, controls, n, adm = integrate_one(float(st[0]), float(st[1]), float(st[2]), float(st[3]),
+                                                 float(u_first[0, 0]), float(u_first[0, 1]), k, robot.a_max,
+                                                 robot.dt, vcap, cap)
+        return ManeuverPlan(ids=np.zeros((1, 2), int) if ids is None else ids, starts=starts[:, None, :],
+                            controls=controls[:, None, :], n_periods=np.array([n]), admitted=np.array([adm]),
+                            stops=starts[-1:, :2].copy())
     st0 = np.broadcast_to(np.asarray(state, float), (M, 4))
     p = st0[:, :2].copy()
     v = st0[:, 2:].copy()

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, strategies as st
+from hypothesis import assume, given, settings, strategies as st
 
 import safety as S
 from proofs import ReferenceChecker
@@ -122,3 +122,19 @@ def test_positions_closed_form_matches_plan():
     i = FAM.index((5, 3))
     t = np.arange(plan.n_periods[i] + 1) * r.dt
     assert np.allclose(FAM.positions(r, s, (5, 3), t), plan.starts[: len(t), i, :2], atol=1e-12)
+
+
+@settings(max_examples=300)
+@given(sst.robots(), st.data())
+def test_one_row_integration_is_the_vectorised_one_bit_for_bit(robot, data):
+    """integrate() runs a single row compiled (certificates, the filter); it must give exactly the
+    vectorised result (here: the same row twice, which takes the vectorised path)."""
+    from safety.maneuvers import integrate
+    s = data.draw(sst.states(robot, S.WorldModel([])))
+    u = np.array([data.draw(sst.controls(robot))])
+    k = np.array([data.draw(st.integers(0, 8))])
+    one = integrate(robot, s, u, k)
+    two = integrate(robot, np.vstack([s, s]), np.vstack([u, u]), np.concatenate([k, k]))
+    assert np.array_equal(one.starts[:, 0], two.starts[:, 0]) and np.array_equal(one.controls[:, 0], two.controls[:, 0])
+    assert one.n_periods[0] == two.n_periods[0] and one.admitted[0] == two.admitted[0]
+    assert np.array_equal(one.stops[0], two.stops[0])
