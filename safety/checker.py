@@ -96,6 +96,9 @@ class _Pack:
 
     @staticmethod
     def build(world: WorldModel) -> "_Pack | None":
+        motion = world._cache.get("motion")
+        if motion is not None and len(motion[0]) and np.all(motion[0] <= 1):
+            return _Pack._from_motion(motion)
         pieces = [o.trace_pieces() for o in world.obstacles]
         if not pieces or any(p is None for p in pieces):
             return None
@@ -113,6 +116,33 @@ class _Pack:
                      a, b, offs[has], counts[has], np.nonzero(has)[0], lo, hi,
                      np.array([p[4] for p in pieces], float), np.array([p[5] for p in pieces], float).reshape(-1, 2),
                      np.array([p[6] for p in pieces], float).reshape(-1, 2))
+
+    @staticmethod
+    def _from_motion(motion: tuple) -> "_Pack":
+        """The same pack, for linear and sampled predictions only, from the model's flat motion
+        arrays (:func:`safety.world._motion`): a sampled trace's segments are its consecutive knots,
+        then the tail ray from the last knot; a linear one is a ray from ``t = 0``."""
+        kind, first, count, xp, fx, fy, par = motion
+        nseg = np.where(count >= 2, count - 1, 0)
+        has = nseg > 0
+        idx = np.concatenate([np.arange(f, f + n) for f, n in zip(first[has], nseg[has])]) if has.any() \
+            else np.zeros(0, np.int64)
+        f2 = np.stack([fx, fy], axis=1)
+        a, b = f2[idx], f2[idx + 1]
+        offs = np.concatenate([[0], np.cumsum(nseg)[:-1]])
+        if has.any():
+            lo = np.minimum(np.minimum.reduceat(a, offs[has], axis=0), np.minimum.reduceat(b, offs[has], axis=0))
+            hi = np.maximum(np.maximum.reduceat(a, offs[has], axis=0), np.maximum.reduceat(b, offs[has], axis=0))
+        else:
+            lo = hi = np.zeros((0, 2))
+        sampled = kind == 1
+        last = first + count - 1
+        ray_t = np.where(sampled, xp[np.where(sampled, last, 0)] if len(xp) else 0.0, 0.0)
+        ray_o = par[:, 1:3].copy()
+        if sampled.any():
+            ray_o[sampled] = f2[last[sampled]]
+        return _Pack(xp[idx], xp[idx + 1], a, b, offs[has], nseg[has], np.nonzero(has)[0], lo, hi,
+                     ray_t.astype(float), ray_o, par[:, 3:5].copy())
 
     def rest_distances(self, points: np.ndarray, ts: np.ndarray, enough: np.ndarray) -> np.ndarray:
         """Distances (C, N) from ``points[c]`` to every trace after ``ts[c]`` (T2): exact, except

@@ -172,3 +172,26 @@ def test_public_surfaces_are_declared():
             "'benchmarks') if m in sys.modules]; print(bad)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "[]", out
+
+
+@given(sst.worlds(max_obstacles=6, kinds=("linear", "sampled")))
+def test_packed_traces_from_the_motion_arrays_equal_the_generic_packing(world):
+    """The fast engine packs linear and sampled traces straight from the model's motion arrays;
+    the result must equal packing each prediction's ``trace_pieces``."""
+    from safety.checker import _Pack
+    if not world.obstacles:
+        return
+    world.centres(np.zeros(1))
+    fast = _Pack.build(world)
+    world._cache["motion"] = None       # forces the generic packing
+    slow = _Pack.build(world)
+    for name in fast.__dataclass_fields__:
+        a, b = getattr(fast, name), getattr(slow, name)
+        assert a.shape == b.shape and np.array_equal(a, b), name
+
+
+@given(sst.worlds(max_obstacles=6), st.floats(0, 10))
+def test_speed_bounds_from_t0_compiled_equal_each_predictions(world, t0):
+    from safety.checker import _speeds_from
+    world.centres(np.zeros(1))           # the motion arrays, for the compiled pass
+    assert np.array_equal(_speeds_from(world, t0), np.array([o.speed_bound_from(t0) for o in world.obstacles], float))
