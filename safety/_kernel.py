@@ -193,6 +193,37 @@ def rest_distances(px, py, ts, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_coun
     return out
 
 
+@njit(cache=True, fastmath=False, inline="always")
+def period_control(period, nfirst, fx, fy, k, sx, sy, brake, vx, vy, a, dt):
+    """Control of period ``period`` of the path "``(fx, fy)`` for ``nfirst`` periods, ``(sx, sy)`` for
+    ``k``, then (``brake``) brake to rest": ``(moving, ux, uy, last)``. The brake is
+    ``-(c / |v|) v`` with ``c = min(a, |v| / dt)`` and numpy's ``hypot`` (``integrate``'s arithmetic);
+    ``last``: this brake period lands at rest."""
+    if period < nfirst:
+        return True, fx, fy, False
+    if period < nfirst + k:
+        return True, sx, sy, False
+    if brake:
+        speed = math.hypot(vx, vy)
+        if speed > 0.0:
+            c = min(a, speed / dt)
+            return True, -(c / speed) * vx, -(c / speed) * vy, speed <= a * dt
+    return False, 0.0, 0.0, False
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def period_end(px, py, vx, vy, ux, uy, dt, last):
+    """The period's end state exactly as ``zoh_step`` (rest snap; the last brake lands at rest)."""
+    npx = px + vx * dt + 0.5 * ux * dt * dt
+    npy = py + vy * dt + 0.5 * uy * dt * dt
+    nvx = vx + ux * dt
+    nvy = vy + uy * dt
+    if last or snaps(vx, vy, ux, uy, nvx, nvy, dt):
+        nvx = 0.0
+        nvy = 0.0
+    return npx, npy, nvx, nvy
+
+
 @njit(cache=True, fastmath=False)
 def cull(px, py, S, D, g0, G, B, w, R, margin, h, act):
     """Broad phase (T8) for every path from ``p`` whose speed stays ``<= S`` and whose displacement
@@ -255,31 +286,12 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
     yhi = py
     sp_prev = norm(vx, vy)
     while True:
-        speed = math.hypot(vx, vy)
-        last = False
-        if period < nfirst:
-            ux = fx
-            uy = fy
-        elif period < nfirst + k:
-            ux = sx
-            uy = sy
-        elif brake and speed > 0.0:
-            c = min(a, speed / dt)
-            ux = -(c / speed) * vx
-            uy = -(c / speed) * vy
-            last = speed <= a * dt
-        else:
+        moving, ux, uy, last = period_control(period, nfirst, fx, fy, k, sx, sy, brake, vx, vy, a, dt)
+        if not moving:
             break
         if g + m >= G:
             return 2, clr, 0.0, px, py, vx, vy, period   # grid too short
-        # the period's end state, exactly as zoh_step (rest snap; the last brake lands at rest)
-        npx = px + vx * dt + 0.5 * ux * dt * dt
-        npy = py + vy * dt + 0.5 * uy * dt * dt
-        nvx = vx + ux * dt
-        nvy = vy + uy * dt
-        if last or snaps(vx, vy, ux, uy, nvx, nvy, dt):
-            nvx = 0.0
-            nvy = 0.0
+        npx, npy, nvx, nvy = period_end(px, py, vx, vy, ux, uy, dt, last)
         sp_end = norm(nvx, nvy)
         Lp = max(sp_prev, sp_end)
         col_end = g0 + g + m
@@ -383,25 +395,10 @@ def _probe(px, py, vx, vy, k, sx, sy, a, dt, m, margin, B, g0, G, w, R, i, gq):
         return False
     period = 0
     while True:
-        speed = math.hypot(vx, vy)
-        last = False
-        if period < k:
-            ux = sx
-            uy = sy
-        elif speed > 0.0:
-            c = min(a, speed / dt)
-            ux = -(c / speed) * vx
-            uy = -(c / speed) * vy
-            last = speed <= a * dt
-        else:
+        moving, ux, uy, last = period_control(period, 0, 0.0, 0.0, k, sx, sy, True, vx, vy, a, dt)
+        if not moving:
             return False                     # at rest before that interval
-        npx = px + vx * dt + 0.5 * ux * dt * dt
-        npy = py + vy * dt + 0.5 * uy * dt * dt
-        nvx = vx + ux * dt
-        nvy = vy + uy * dt
-        if last or snaps(vx, vy, ux, uy, nvx, nvy, dt):
-            nvx = 0.0
-            nvy = 0.0
+        npx, npy, nvx, nvy = period_end(px, py, vx, vy, ux, uy, dt, last)
         if period == pq:
             if sub == 0:
                 x0 = px
@@ -435,28 +432,12 @@ def _stop_point(px, py, vx, vy, k, sx, sy, a, dt, m, G):
     ``ok`` False when the path needs more than ``G`` samples (then :func:`moving_phase` reports it)."""
     period = 0
     while True:
-        speed = math.hypot(vx, vy)
-        last = False
-        if period < k:
-            ux = sx
-            uy = sy
-        elif speed > 0.0:
-            c = min(a, speed / dt)
-            ux = -(c / speed) * vx
-            uy = -(c / speed) * vy
-            last = speed <= a * dt
-        else:
+        moving, ux, uy, last = period_control(period, 0, 0.0, 0.0, k, sx, sy, True, vx, vy, a, dt)
+        if not moving:
             return px, py, period, True
         if (period + 1) * m >= G:
             return px, py, period, False
-        npx = px + vx * dt + 0.5 * ux * dt * dt
-        npy = py + vy * dt + 0.5 * uy * dt * dt
-        nvx = vx + ux * dt
-        nvy = vy + uy * dt
-        if last or snaps(vx, vy, ux, uy, nvx, nvy, dt):
-            nvx = 0.0
-            nvy = 0.0
-        px, py, vx, vy = npx, npy, nvx, nvy
+        px, py, vx, vy = period_end(px, py, vx, vy, ux, uy, dt, last)
         period += 1
 
 
@@ -637,13 +618,7 @@ def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, r
         if not tc > margin:
             continue
         # the next state, exactly as zoh_step
-        nx = state[0] + state[2] * dt + 0.5 * ux * dt * dt
-        ny = state[1] + state[3] * dt + 0.5 * uy * dt * dt
-        nvx = state[2] + ux * dt
-        nvy = state[3] + uy * dt
-        if snaps(state[2], state[3], ux, uy, nvx, nvy, dt):
-            nvx = 0.0
-            nvy = 0.0
+        nx, ny, nvx, nvy = period_end(state[0], state[1], state[2], state[3], ux, uy, dt, False)
         s1 = np.array([nx, ny, nvx, nvy])
         checked += 1
         lat = want[c] and status == 0
@@ -690,32 +665,14 @@ def integrate_one(px, py, vx, vy, ux0, uy0, k, a, dt, vcap, cap):
     starts[0, 1] = py
     starts[0, 2] = vx
     starts[0, 3] = vy
-    speed = math.hypot(vx, vy)
     admitted = True
     period = 0
     while period < cap:
-        swerving = k > period
-        if not swerving and not speed > 0.0:
+        moving, ux, uy, last = period_control(period, k, ux0, uy0, 0, 0.0, 0.0, True, vx, vy, a, dt)
+        if not moving:
             break
-        last = False
-        if swerving:
-            ux = ux0
-            uy = uy0
-        else:
-            c = min(a, speed / dt)
-            ux = -(c / speed) * vx
-            uy = -(c / speed) * vy
-            last = speed <= a * dt
-        npx = px + vx * dt + 0.5 * ux * dt * dt
-        npy = py + vy * dt + 0.5 * uy * dt * dt
-        nvx = vx + ux * dt
-        nvy = vy + uy * dt
-        if last or snaps(vx, vy, ux, uy, nvx, nvy, dt):
-            nvx = 0.0
-            nvy = 0.0
-        px, py, vx, vy = npx, npy, nvx, nvy
-        speed = math.hypot(vx, vy)
-        if swerving and vcap > 0.0 and not speed <= vcap:
+        px, py, vx, vy = period_end(px, py, vx, vy, ux, uy, dt, last)
+        if period < k and vcap > 0.0 and not math.hypot(vx, vy) <= vcap:
             admitted = False
         controls[period, 0] = ux
         controls[period, 1] = uy
