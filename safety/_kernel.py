@@ -182,6 +182,32 @@ def _rest_clearance(px, py, ts, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_fir
 
 
 @njit(cache=True, fastmath=False)
+def _rest_fails(px, py, ts, R, margin, hot, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
+                seg_ta, seg_tb, seg_a, seg_b):
+    """:func:`_rest_clearance` for a verdict: (True, -) as soon as one obstacle's rest clearance is
+    ``<= margin`` - trying ``hot[0]`` (the last one that failed) first -, else (False, the clearance)."""
+    N = R.shape[0]
+    best = np.inf
+    for jj in range(N + 1):
+        if jj == 0:
+            i = hot[0]
+            if i < 0 or i >= N:
+                continue
+        else:
+            i = jj - 1
+            if i == hot[0]:
+                continue
+        c = _trace_distance(i, px, py, ts, R[i] + margin, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
+                            box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b) - R[i]
+        if c <= margin:
+            hot[0] = i
+            return True, c
+        if c < best:
+            best = c
+    return False, best
+
+
+@njit(cache=True, fastmath=False)
 def rest_distances(px, py, ts, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
                    seg_ta, seg_tb, seg_a, seg_b):
     """Every obstacle's exact trace distance after ``ts`` from ``p`` (for certificates)."""
@@ -384,43 +410,50 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
 
 @njit(cache=True, fastmath=False)
 def _probe(px, py, vx, vy, k, sx, sy, a, dt, m, margin, B, g0, G, w, R, i, gq):
-    """Is the T1 bound of interval ``gq`` of maneuver "``(sx, sy)`` for ``k`` periods, then brake"
-    against obstacle ``i`` at most the margin? The arithmetic of :func:`moving_phase` (periods
-    integrated up to the one holding the interval), so a True is a genuine failure of the maneuver.
-    Used with the interval where the same maneuver failed from the previous candidate state."""
+    """Is the T1 bound of some interval ``gq - 2 .. gq + 2`` of maneuver "``(sx, sy)`` for ``k`` periods,
+    then brake" against obstacle ``i`` at most the margin? The arithmetic of :func:`moving_phase`
+    (periods integrated up to the ones holding those intervals), so a True is a genuine failure of
+    the maneuver. Used with the interval where the same maneuver failed from the previous candidate
+    state (a neighbouring state: the failure moves by a sample or two, if at all)."""
     h = dt / m
-    pq = gq // m
-    sub = gq - pq * m
-    if gq + 1 >= G:
-        return False
+    glo = max(gq - 2, 0)
+    ghi = min(gq + 2, G - 2)
     period = 0
     while True:
         moving, ux, uy, last = period_control(period, 0, 0.0, 0.0, k, sx, sy, True, vx, vy, a, dt)
         if not moving:
-            return False                     # at rest before that interval
+            return False                     # at rest before those intervals
         npx, npy, nvx, nvy = period_end(px, py, vx, vy, ux, uy, dt, last)
-        if period == pq:
-            if sub == 0:
-                x0 = px
-                y0 = py
-                s0 = norm(vx, vy)
-            else:
-                tau = sub * h
-                x0 = px + vx * tau + 0.5 * ux * (tau * tau)
-                y0 = py + vy * tau + 0.5 * uy * (tau * tau)
-                s0 = norm(vx + ux * tau, vy + uy * tau)
-            if sub + 1 < m:
-                tau = (sub + 1) * h
-                x1 = px + vx * tau + 0.5 * ux * (tau * tau)
-                y1 = py + vy * tau + 0.5 * uy * (tau * tau)
-                s1 = norm(vx + ux * tau, vy + uy * tau)
-            else:
-                x1 = npx
-                y1 = npy
-                s1 = norm(nvx, nvy)
-            d0 = norm(x0 - B[i, g0 + gq, 0], y0 - B[i, g0 + gq, 1])
-            d1 = norm(x1 - B[i, g0 + gq + 1, 0], y1 - B[i, g0 + gq + 1, 1])
-            return 0.5 * (d0 + d1 - (max(s0, s1) + w[i]) * h) - R[i] <= margin
+        p0 = period * m
+        if p0 + m > glo:
+            for sub in range(m):             # interval p0 + sub: samples sub and sub + 1 of this period
+                g = p0 + sub
+                if g < glo:
+                    continue
+                if g > ghi:
+                    return False
+                if sub == 0:
+                    x0 = px
+                    y0 = py
+                    s0 = norm(vx, vy)
+                else:
+                    tau = sub * h
+                    x0 = px + vx * tau + 0.5 * ux * (tau * tau)
+                    y0 = py + vy * tau + 0.5 * uy * (tau * tau)
+                    s0 = norm(vx + ux * tau, vy + uy * tau)
+                if sub + 1 < m:
+                    tau = (sub + 1) * h
+                    x1 = px + vx * tau + 0.5 * ux * (tau * tau)
+                    y1 = py + vy * tau + 0.5 * uy * (tau * tau)
+                    s1 = norm(vx + ux * tau, vy + uy * tau)
+                else:
+                    x1 = npx
+                    y1 = npy
+                    s1 = norm(nvx, nvy)
+                d0 = norm(x0 - B[i, g0 + g, 0], y0 - B[i, g0 + g, 1])
+                d1 = norm(x1 - B[i, g0 + g + 1, 0], y1 - B[i, g0 + g + 1, 1])
+                if 0.5 * (d0 + d1 - (max(s0, s1) + w[i]) * h) - R[i] <= margin:
+                    return True
         px, py, vx, vy = npx, npy, nvx, nvy
         period += 1
 
@@ -495,6 +528,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
     work = np.empty((3, N))
     qbuf = np.empty((m + 1, 3))
     info = np.full(2, -1)
+    hot_rest = np.full(1, -1)
     act = np.arange(N)
     nact = N
     K1 = mem.shape[0] // units.shape[0]
@@ -522,8 +556,8 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
         oq = mem[mid, 0]
         if 0 <= oq < N:
             gq = mem[mid, 1]
-            pq = gq // m
-            if (not latest or pq * dt + (gq - pq * m) * h <= best_t) and _probe(
+            pq = (gq + 2) // m       # the last interval the probe may find
+            if (not latest or pq * dt + (gq + 2 - pq * m) * h <= best_t) and _probe(
                     state[0], state[1], state[2], state[3], k, ux_sw, uy_sw, a, dt, m, margin, B, g0, G, w, R, oq, gq):
                 continue      # fails (with latest: first failure no later than that interval <= best_t)
         # The rest phase first, when that is likely to decide sooner: after a maneuver that failed
@@ -533,9 +567,9 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
         if (rest_first and not latest) or (latest and k * dt <= best_t):
             qx, qy, qp, fine = _stop_point(state[0], state[1], state[2], state[3], k, ux_sw, uy_sw, a, dt, m, G)
             if fine and (not latest or qp * dt <= best_t):
-                rc = _rest_clearance(qx, qy, t0 + qp * dt, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_first,
-                                     seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
-                if not min(low, rc) > margin:
+                fails, rc = _rest_fails(qx, qy, t0 + qp * dt, R, margin, hot_rest, ray_t, ray_o, ray_v, ray_dir,
+                                        seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+                if fails or not min(low, rc) > margin:
                     continue          # fails (with latest: no later than t_stop <= best_t)
                 info[0] = -1
                 status, clr, fail_t, px, py, vx, vy, period = moving_phase(
