@@ -459,11 +459,12 @@ def _probe(px, py, vx, vy, k, sx, sy, a, dt, m, margin, B, g0, G, w, R, i, gq):
 
 
 @njit(cache=True, fastmath=False)
-def _stop_point(px, py, vx, vy, k, sx, sy, a, dt, m, G):
+def _stop_point(px, py, vx, vy, k, sx, sy, a, dt, m, G, period0):
     """Where maneuver "``(sx, sy)`` for ``k`` periods, then brake" comes to rest, and after how many
     periods: the period arithmetic of :func:`moving_phase` (bit for bit) without its samples.
-    ``ok`` False when the path needs more than ``G`` samples (then :func:`moving_phase` reports it)."""
-    period = 0
+    ``ok`` False when the path needs more than ``G`` samples (then :func:`moving_phase` reports it).
+    ``(px, py, vx, vy)`` is the state after ``period0`` periods (e.g. the swerve prefix)."""
+    period = period0
     while True:
         moving, ux, uy, last = period_control(period, 0, 0.0, 0.0, k, sx, sy, True, vx, vy, a, dt)
         if not moving:
@@ -472,26 +473,6 @@ def _stop_point(px, py, vx, vy, k, sx, sy, a, dt, m, G):
             return px, py, period, False
         px, py, vx, vy = period_end(px, py, vx, vy, ux, uy, dt, last)
         period += 1
-
-
-@njit(cache=True, fastmath=False)
-def _admitted(vx, vy, ux, uy, k, dt, vmax):
-    """Is ``e(j, k)`` in E(s): every swerve period-end speed ``<= v_max`` (the arithmetic of zoh_step)."""
-    if k == 0 or vmax <= 0.0:
-        return True
-    wx = vx
-    wy = vy
-    for _ in range(k):
-        nx = wx + ux * dt
-        ny = wy + uy * dt
-        if snaps(wx, wy, ux, uy, nx, ny, dt):
-            nx = 0.0
-            ny = 0.0
-        wx = nx
-        wy = ny
-        if math.hypot(wx, wy) > vmax * (1.0 + SPEED_RTOL):
-            return False
-    return True
 
 
 @njit(cache=True, fastmath=False)
@@ -537,6 +518,28 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
     for oi in range(order.shape[0]):
         kmax = max(kmax, order[oi, 1])
     S, D = reach(math.hypot(state[2], state[3]), a, dt, vmax, kmax)
+    # the swerve prefixes: the state after i periods of u_j (shared by every e(j, k >= i)), and the
+    # first i whose end speed exceeds v_max (e(j, k) is in E(s) iff k < bad[j]) - zoh_step's arithmetic
+    nd = units.shape[0]
+    pre = np.empty((nd, kmax + 1, 4))
+    bad = np.full(nd, kmax + 1)
+    for jd in range(nd):
+        px = state[0]
+        py = state[1]
+        vx = state[2]
+        vy = state[3]
+        pre[jd, 0, 0] = px
+        pre[jd, 0, 1] = py
+        pre[jd, 0, 2] = vx
+        pre[jd, 0, 3] = vy
+        for i in range(1, kmax + 1):
+            px, py, vx, vy = period_end(px, py, vx, vy, a * units[jd, 0], a * units[jd, 1], dt, False)
+            pre[jd, i, 0] = px
+            pre[jd, i, 1] = py
+            pre[jd, i, 2] = vx
+            pre[jd, i, 3] = vy
+            if vmax > 0.0 and bad[jd] > kmax and math.hypot(vx, vy) > vmax * (1.0 + SPEED_RTOL):
+                bad[jd] = i
     culled = False
     best_t = -np.inf
     rest_first = False
@@ -548,8 +551,8 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
         k = order[oi, 1]
         ux_sw = a * units[j, 0]
         uy_sw = a * units[j, 1]
-        if not _admitted(state[2], state[3], ux_sw, uy_sw, k, dt, vmax):
-            continue
+        if k > 0 and k >= bad[j]:
+            continue                  # not in E(s): a swerve period ends above v_max
         mid = j * K1 + k
         if mid >= mem.shape[0]:
             mid = 0                # (a family larger than the memory: share a slot - still sound)
@@ -565,7 +568,8 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
         # with ``latest``, when the maneuver stops no later than the latest failure so far (then only
         # a certified maneuver could beat it). Same verdicts, clearances and failure times.
         if (rest_first and not latest) or (latest and k * dt <= best_t):
-            qx, qy, qp, fine = _stop_point(state[0], state[1], state[2], state[3], k, ux_sw, uy_sw, a, dt, m, G)
+            qx, qy, qp, fine = _stop_point(pre[j, k, 0], pre[j, k, 1], pre[j, k, 2], pre[j, k, 3], k, ux_sw, uy_sw,
+                                           a, dt, m, G, k)
             if fine and (not latest or qp * dt <= best_t):
                 fails, rc = _rest_fails(qx, qy, t0 + qp * dt, R, margin, hot_rest, ray_t, ray_o, ray_v, ray_dir,
                                         seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
