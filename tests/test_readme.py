@@ -7,7 +7,11 @@ README = Path(__file__).resolve().parent.parent / "README.md"
 
 
 def _blocks():
-    return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+    """The python blocks, each padded with blank lines to its place in README.md, so that line
+    numbers (tracebacks, and the source Hypothesis reads back for a test) are the file's own."""
+    text = README.read_text()
+    return ["\n" * text[: m.start(1)].count("\n") + m.group(1)
+            for m in re.finditer(r"```python\n(.*?)```", text, flags=re.S)]
 
 
 def test_readme_has_examples():
