@@ -250,6 +250,13 @@ def period_end(px, py, vx, vy, ux, uy, dt, last):
     return npx, npy, nvx, nvy
 
 
+@njit(cache=True, fastmath=False, inline="always")
+def _sample(px, py, vx, vy, ux, uy, tau):
+    """Position and speed ``tau`` into a period: ``p + v tau + u tau^2 / 2``, ``|v + u tau|``."""
+    return (px + vx * tau + 0.5 * ux * (tau * tau), py + vy * tau + 0.5 * uy * (tau * tau),
+            norm(vx + ux * tau, vy + uy * tau))
+
+
 @njit(cache=True, fastmath=False)
 def cull(px, py, S, D, g0, G, B, w, R, margin, h, act):
     """Broad phase (T8) for every path from ``p`` whose speed stays ``<= S`` and whose displacement
@@ -340,10 +347,7 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
             qbuf[0, 1] = py
             qbuf[0, 2] = sp_prev
             for sub in range(1, m):
-                tau = sub * h
-                qbuf[sub, 0] = px + vx * tau + 0.5 * ux * (tau * tau)
-                qbuf[sub, 1] = py + vy * tau + 0.5 * uy * (tau * tau)
-                qbuf[sub, 2] = norm(vx + ux * tau, vy + uy * tau)
+                qbuf[sub, 0], qbuf[sub, 1], qbuf[sub, 2] = _sample(px, py, vx, vy, ux, uy, sub * h)
             qbuf[m, 2] = sp_end
             first_bad = m + 1
             bad_i = -1
@@ -433,23 +437,13 @@ def _probe(px, py, vx, vy, k, sx, sy, a, dt, m, margin, B, g0, G, w, R, i, gq):
                 if g > ghi:
                     return False
                 if sub == 0:
-                    x0 = px
-                    y0 = py
-                    s0 = norm(vx, vy)
+                    x0, y0, s0 = px, py, norm(vx, vy)
                 else:
-                    tau = sub * h
-                    x0 = px + vx * tau + 0.5 * ux * (tau * tau)
-                    y0 = py + vy * tau + 0.5 * uy * (tau * tau)
-                    s0 = norm(vx + ux * tau, vy + uy * tau)
+                    x0, y0, s0 = _sample(px, py, vx, vy, ux, uy, sub * h)
                 if sub + 1 < m:
-                    tau = (sub + 1) * h
-                    x1 = px + vx * tau + 0.5 * ux * (tau * tau)
-                    y1 = py + vy * tau + 0.5 * uy * (tau * tau)
-                    s1 = norm(vx + ux * tau, vy + uy * tau)
+                    x1, y1, s1 = _sample(px, py, vx, vy, ux, uy, (sub + 1) * h)
                 else:
-                    x1 = npx
-                    y1 = npy
-                    s1 = norm(nvx, nvy)
+                    x1, y1, s1 = npx, npy, norm(nvx, nvy)
                 d0 = norm(x0 - B[i, g0 + g, 0], y0 - B[i, g0 + g, 1])
                 d1 = norm(x1 - B[i, g0 + g + 1, 0], y1 - B[i, g0 + g + 1, 1])
                 if 0.5 * (d0 + d1 - (max(s0, s1) + w[i]) * h) - R[i] <= margin:

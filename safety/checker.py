@@ -77,6 +77,17 @@ class _Frame:
     t0: float = 0.0          # model time of the path's start (a whole number of periods)
 
 
+def _boxes(a: np.ndarray, b: np.ndarray, offs: np.ndarray, has: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bounding box of each obstacle's segments ``a[k] -> b[k]`` (its end points' extremes), for the
+    obstacles ``has`` whose segments start at ``offs``."""
+    if not has.any():
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    o = offs[has]
+    lo = np.minimum(np.minimum.reduceat(a, o, axis=0), np.minimum.reduceat(b, o, axis=0))
+    hi = np.maximum(np.maximum.reduceat(a, o, axis=0), np.maximum.reduceat(b, o, axis=0))
+    return lo, hi
+
+
 @dataclass(frozen=True)
 class _Pack:
     """Every obstacle's trace (segments and tail ray) in flat arrays, for vectorised rest distances."""
@@ -107,11 +118,7 @@ class _Pack:
         has = counts > 0
         a = np.concatenate([np.reshape(p[2], (-1, 2)) for p in pieces])
         b = np.concatenate([np.reshape(p[3], (-1, 2)) for p in pieces])
-        if has.any():   # bounding box of each obstacle's segments (its end points' extremes)
-            lo = np.minimum(np.minimum.reduceat(a, offs[has], axis=0), np.minimum.reduceat(b, offs[has], axis=0))
-            hi = np.maximum(np.maximum.reduceat(a, offs[has], axis=0), np.maximum.reduceat(b, offs[has], axis=0))
-        else:
-            lo = hi = np.zeros((0, 2))
+        lo, hi = _boxes(a, b, offs, has)
         return _Pack(np.concatenate([p[0] for p in pieces]).astype(float), np.concatenate([p[1] for p in pieces]).astype(float),
                      a, b, offs[has], counts[has], np.nonzero(has)[0], lo, hi,
                      np.array([p[4] for p in pieces], float), np.array([p[5] for p in pieces], float).reshape(-1, 2),
@@ -130,11 +137,7 @@ class _Pack:
         f2 = np.stack([fx, fy], axis=1)
         a, b = f2[idx], f2[idx + 1]
         offs = np.concatenate([[0], np.cumsum(nseg)[:-1]])
-        if has.any():
-            lo = np.minimum(np.minimum.reduceat(a, offs[has], axis=0), np.minimum.reduceat(b, offs[has], axis=0))
-            hi = np.maximum(np.maximum.reduceat(a, offs[has], axis=0), np.maximum.reduceat(b, offs[has], axis=0))
-        else:
-            lo = hi = np.zeros((0, 2))
+        lo, hi = _boxes(a, b, offs, has)
         sampled = kind == 1
         last = first + count - 1
         ray_t = np.where(sampled, xp[np.where(sampled, last, 0)] if len(xp) else 0.0, 0.0)
