@@ -37,10 +37,11 @@ def norm(x, y):
 def snaps(vx, vy, ux, uy, nvx, nvy, dt):
     """zoh_step's rest rule ``|v'| <= REST_SNAP (|v| + |u| dt)`` with numpy's ``hypot`` (bit for bit),
     after a screen that settles the usual case without it: ``|v|, |u| <= |x| + |y|``, so
-    ``|v'|^2 > (2 REST_SNAP (|vx| + |vy| + (|ux| + |uy|) dt))^2`` means no snap (a square that underflows
-    or overflows only sends the case to the exact test)."""
+    ``|v'|^2 > (2 REST_SNAP (|vx| + |vy| + (|ux| + |uy|) dt))^2`` means no snap. The screen is used only
+    where ``T^2`` is a normal number (an underflowed ``T^2`` would make it claim too much); an
+    overflowing square only sends the case to the exact test."""
     T = 2.0 * REST_SNAP * (abs(vx) + abs(vy) + (abs(ux) + abs(uy)) * dt)
-    if nvx * nvx + nvy * nvy > T * T:
+    if T > 1e-140 and nvx * nvx + nvy * nvy > T * T:
         return False
     return math.hypot(nvx, nvy) <= REST_SNAP * (math.hypot(vx, vy) + math.hypot(ux, uy) * dt)
 

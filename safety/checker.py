@@ -393,7 +393,6 @@ class ICSChecker:
         :meth:`latest_collision` ranks by (computed during the scan, no second pass)."""
         if not self.compiled:
             return None
-        from ._kernel import first_admissible
         robot = self.robot
         v1 = state[2:][None, :] + controls * robot.dt
         sp1 = np.hypot(v1[:, 0], v1[:, 1])
@@ -416,7 +415,7 @@ class ICSChecker:
         vmax = -1.0 if robot.v_max is None else robot.v_max
         want = np.zeros(controls.shape[0], bool) if scores is None else np.isnan(scores)
         out = np.full(controls.shape[0], np.nan) if scores is None else scores
-        c, oi, clr, tc, n = first_admissible(np.asarray(state, float), np.ascontiguousarray(controls, float), still, usable,
+        c, oi, clr, tc, n = _kernel.first_admissible(np.asarray(state, float), np.ascontiguousarray(controls, float), still, usable,
                                              want, out, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin,
                                              self.maneuvers._units, order, B, periods * m + 1, w, w1, R,  # type: ignore[attr-defined]
                                              has_ws, wsa, *trace)

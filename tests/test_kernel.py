@@ -79,3 +79,14 @@ def test_kernel_theorem_from_rest_when_staying_at_rest_is_the_witness():
     cert = S.certify(S.ICSChecker(robot, fam), s, np.zeros(2), world)
     assert cert.ok and len(cert.times) == 1
     check_certificate(cert, world, robot=robot)
+
+
+@given(st.lists(st.tuples(st.floats(-6, 6), st.integers(-320, 300)), min_size=6, max_size=6), st.floats(1e-3, 1.0))
+def test_the_compiled_rest_snap_screen_decides_as_zoh_step(parts, dt):
+    """The compiled dynamics screen the rest rule ``|v'| <= 1e-12 (|v| + |u| dt)`` before calling
+    hypot; the decision must be zoh_step's (numpy's hypot) at every magnitude, subnormal to huge."""
+    from safety._kernel import snaps
+    vx, vy, ux, uy, dx, dy = (m * 10.0 ** e for m, e in parts)
+    nvx, nvy = vx + dx, vy + dy            # any v', also one nearly cancelling v
+    want = bool(np.hypot(nvx, nvy) <= 1e-12 * (np.hypot(vx, vy) + np.hypot(ux, uy) * dt))
+    assert snaps(vx, vy, ux, uy, nvx, nvy, dt) == want
