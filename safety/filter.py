@@ -156,17 +156,11 @@ class SafetyFilter:
                             f"nearest certified control", refusal)
 
     def _first_control(self, s: np.ndarray, witness: tuple[int, int]) -> np.ndarray:
-        """The first control of maneuver ``witness`` from ``s``, with the arithmetic of
-        :func:`safety.maneuvers.integrate`: ``u_j`` for a swerve, ``-(c / |v|) v`` for the brake."""
+        """The first control of maneuver ``witness`` from ``s`` (bit for bit that of
+        :func:`safety.maneuvers.integrate`): ``u_j`` for a swerve, the brake control otherwise."""
         j, k = witness
-        robot = self.robot
-        if k >= 1:
-            return self.checker.maneuvers.swerve_control(robot, j)
-        sp = float(np.hypot(s[2], s[3]))
-        if sp == 0.0:
-            return np.zeros(2)
-        c = min(robot.a_max, sp / robot.dt)
-        return -(c / sp) * s[2:]
+        fam = self.checker.maneuvers
+        return fam.swerve_control(self.robot, j) if k >= 1 else fam.brake_control(self.robot, s[2:])
 
     def _admissible(self, s: np.ndarray, u: np.ndarray, world: WorldModel, hint) -> tuple[int, int] | None:
         """The witness of ``u``'s next state when ``u`` is admissible (the tests of :func:`certify`,

@@ -104,12 +104,13 @@ class BrakingManeuvers:
 
     @staticmethod
     def brake_control(robot: PointMass, velocity: np.ndarray) -> np.ndarray:
-        """``-min(a_max, |v|/dt) v/|v|`` (zero at rest)."""
+        """``-min(a_max, |v|/dt) v/|v|`` (zero at rest), computed as :func:`integrate` does
+        (``-(c / |v|) v``), so it is bit for bit the first control of the brake maneuver."""
         s = float(np.hypot(velocity[0], velocity[1]))
         if s == 0.0:
             return np.zeros(2)
         c = min(robot.a_max, s / robot.dt)
-        return -c * (np.asarray(velocity, float) / s)
+        return -(c / s) * np.asarray(velocity, float)
 
     # -- integration -------------------------------------------------------
     def plan(self, robot: PointMass, state: object) -> ManeuverPlan:

@@ -138,3 +138,15 @@ def test_one_row_integration_is_the_vectorised_one_bit_for_bit(robot, data):
     assert np.array_equal(one.starts[:, 0], two.starts[:, 0]) and np.array_equal(one.controls[:, 0], two.controls[:, 0])
     assert one.n_periods[0] == two.n_periods[0] and one.admitted[0] == two.admitted[0]
     assert np.array_equal(one.stops[0], two.stops[0])
+
+
+@given(sst.robots(), st.data())
+def test_kernel_controls_are_the_maneuvers_first_controls_bit_for_bit(robot, data):
+    """Kernel(s) = the first controls of E(s), exactly as integrate() applies them (so the kernel
+    theorem's witness is the very path that was certified)."""
+    fam = S.BrakingManeuvers(8, 3)
+    s = data.draw(sst.states(robot, S.WorldModel([])))
+    plan = fam.plan(robot, s)
+    brake = fam.index((0, 0))
+    want = plan.controls[0, brake] if plan.n_periods[brake] else np.zeros(2)
+    assert np.array_equal(fam.kernel(robot, s)[0], want)
