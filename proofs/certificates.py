@@ -1,40 +1,54 @@
-"""The independent certificate checker (SPEC §8).
+"""The independent certificate checker (docs/contract.md §8).
 
-``check_certificate(cert, world)`` accepts a :class:`safety.Certificate` only
+``check_certificate(cert, world, robot)`` accepts a :class:`safety.Certificate` only
 if every claim in it follows from the robot, state, control and world model
 alone, recomputed here with :mod:`proofs.reference` (never the fast engine):
 
-1. the parameters are sane and ``|control| <= a_max``; ``next_state = step(state, control)``;
-2. the witness ``e(j, k)`` from ``next_state`` respects ``v_max`` and ``a_max``;
-3. the sample times are the grid of "control, then witness", from 0 to its stop;
-4. each claimed centre distance equals the recomputed one, each claimed speed
-   bound is at least the recomputed speed (robot per interval, obstacle ``w_i``);
-5. the claimed rest-phase distances and wall clearance are at most the exact
-   recomputed ones;
-6. with those numbers, every interval's Lipschitz bound, every rest distance
-   and the wall clearance are at least the claimed ``clearance`` (less the
-   radii), and ``clearance > margin >= 0``;
-7. the world model is the one certified (SHA-256 digest).
+1. every field is re-read strictly from the object (exact types, finite numbers,
+   exact shapes, sizes bounded before any work); the robot is the caller's;
+2. the parameters are in the valid range, ``|control| <= a_max``, and
+   ``next_state = step(state, control)``;
+3. the witness ``e(j, k)`` from ``next_state`` is in the family and respects ``v_max``;
+4. the sample times are the grid of "control, then witness", from 0 to its stop;
+5. each claimed centre distance equals the recomputed one, each claimed speed
+   bound is at least the recomputed speed on its interval (robot and obstacle);
+6. the claimed rest-phase distances and wall clearance equal the exact ones;
+7. **the verdict uses only this checker's numbers**: every interval's Lipschitz
+   bound (with the recomputed distances and the larger of the claimed and the
+   recomputed speeds), every exact rest clearance and the exact wall clearance
+   must exceed the margin, which must be at least ``limits.MIN_MARGIN`` (the
+   checker's floor: ten times the rounding bound of the valid range); the claimed
+   ``clearance`` must exceed the margin and be confirmed by those numbers to
+   within :data:`TOL`;
+8. the world model is the one certified (SHA-256 digest).
 
-Any failure raises :class:`CertificateRejected` with the reason.
+It fails closed: every comparison is written so that a NaN fails it
+(``if not (bound > margin): reject``), and anything it did not positively
+verify raises :class:`CertificateRejected` with the reason.
 """
 
 from __future__ import annotations
 
 import math
 
-from safety.errors import SafetyError
-from safety.robot import PointMass
+import numpy as np
+
+from safety import limits as LIM
+from safety.errors import InvalidInputError, SafetyError
 from safety.maneuvers import BrakingManeuvers
-from safety.world import WorldModel
+from safety.robot import PointMass
+from safety.world import LinearPrediction, PeriodicPrediction, SampledPrediction, WorldModel
 
 from .reference import Path, RawObstacle, _dist, _maneuver_path, path_clearance
 
-__all__ = ["check_certificate", "CertificateRejected"]
+__all__ = ["check_certificate", "CertificateRejected", "TOL"]
 
-#: Agreement required between a claimed and a recomputed number, in metres
-#: (or m/s): far above rounding (~1e-13), far below anything physical.
+#: Relative agreement required between a claimed number and the recomputed one (of magnitude
+#: ``max(1, |x|)``): far above rounding (~1e-13), far below anything physical. It only decides
+#: whether a claim is *reported correctly*; the verdict itself rests on the recomputed numbers.
 TOL = 1e-9
+
+_BUILTIN = (LinearPrediction, SampledPrediction, PeriodicPrediction)
 
 
 class CertificateRejected(SafetyError):
@@ -45,63 +59,174 @@ def _reject(msg: str) -> None:
     raise CertificateRejected(msg)
 
 
-def check_certificate(cert: object, world: WorldModel, robot: PointMass | None = None) -> None:
+def _agrees(claim: float, true: float) -> bool:
+    return abs(claim - true) <= TOL * max(1.0, abs(true))
+
+
+# ---------------------------------------------------------------- strict reading of the object
+def _num(name: str, x: object, *, unbounded: bool = False) -> float:
+    """A finite real number (``+inf`` too when ``unbounded``); never a bool, a string or NaN."""
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
+        _reject(f"{name} = {x!r} is not a real number")
+    try:
+        v = float(x)  # type: ignore[arg-type]
+    except (TypeError, ValueError, OverflowError):
+        _reject(f"{name} = {x!r} is not a real number")
+    if not (math.isfinite(v) or (unbounded and v == math.inf)):
+        _reject(f"{name} = {v!r} is not a finite number")
+    return v
+
+
+def _int(name: str, x: object, lo: int, hi: int) -> int:
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)):
+        _reject(f"{name} = {x!r} is not an integer")
+    v = int(x)  # type: ignore[call-overload]
+    if not (lo <= v <= hi):
+        _reject(f"{name} = {v} is outside [{lo}, {hi}]")
+    return v
+
+
+def _seq(name: str, x: object, n: int) -> list:
+    """``x`` as a list of exactly ``n`` items (a 1-d sequence, or the rows of a 2-d array)."""
+    if isinstance(x, np.ndarray):
+        if x.ndim == 0 or x.dtype.kind not in "iuf":
+            _reject(f"{name} is not a sequence of {n} real numbers (an array of dtype {x.dtype}, {x.ndim}-d)")
+        x = list(x)
+    if not isinstance(x, (list, tuple)):
+        _reject(f"{name} is a {type(x).__name__}, not a sequence")
+    if len(x) != n:  # type: ignore[arg-type]
+        _reject(f"{name} has {len(x)} entries, {n} required")  # type: ignore[arg-type]
+    return list(x)  # type: ignore[arg-type]
+
+
+def _vec(name: str, x: object, n: int) -> list[float]:
+    return [_num(f"{name}[{i}]", v) for i, v in enumerate(_seq(name, x, n))]
+
+
+def _mat(name: str, x: object, rows: int, cols: int) -> list[list[float]]:
+    return [_vec(f"{name}[{i}]", r, cols) for i, r in enumerate(_seq(name, x, rows))]
+
+
+def _robot(name: str, rb: object) -> PointMass:
+    if type(rb) is not PointMass:
+        _reject(f"{name} is a {type(rb).__name__}, not a PointMass")
+    assert isinstance(rb, PointMass)
+    for f, hi in (("radius", LIM.MAX_RADIUS), ("a_max", LIM.MAX_ACCELERATION), ("dt", LIM.MAX_DT)):
+        v = _num(f"{name}.{f}", getattr(rb, f))
+        if not (0.0 < v <= hi):
+            _reject(f"{name}.{f} = {v} is outside (0, {hi:g}]")
+    if not rb.dt >= LIM.MIN_DT:
+        _reject(f"{name}.dt = {rb.dt} is below {LIM.MIN_DT:g}")
+    if rb.v_max is not None:
+        v = _num(f"{name}.v_max", rb.v_max)
+        if not (0.0 < v <= LIM.MAX_SPEED):
+            _reject(f"{name}.v_max = {v} is outside (0, {LIM.MAX_SPEED:g}]")
+    return rb
+
+
+def _same_robot(a: PointMass, b: PointMass) -> bool:
+    if (a.v_max is None) != (b.v_max is None):
+        return False
+    pairs = [(a.radius, b.radius), (a.a_max, b.a_max), (a.dt, b.dt)]
+    if a.v_max is not None:
+        pairs.append((a.v_max, b.v_max))  # type: ignore[arg-type]
+    return all(float(x) == float(y) for x, y in pairs)      # NaN == NaN is False: fails closed
+
+
+# ---------------------------------------------------------------- the check
+def check_certificate(cert: object, world: WorldModel, robot: PointMass | None = None, *,
+                      trust_certificate_robot: bool = False) -> None:
     """Accept ``cert`` (return None) or raise :class:`CertificateRejected` with the reason.
 
-    ``robot``, if given, must equal the certificate's robot (so a certificate
-    for another robot is not accepted for yours).
+    ``robot``: the robot the certificate must be for (its parameters must equal the
+    certificate's exactly). Checking needs it: a certificate names its own robot, and a forger
+    can name any robot (a 1e-9 m disk is safe almost everywhere). Passing
+    ``trust_certificate_robot=True`` instead accepts the certificate's own robot - an explicit
+    opt-in for when the robot is known to be right by other means. Neither raises
+    :class:`safety.InvalidInputError`.
     """
     from safety.certify import Certificate
 
-    if not isinstance(cert, Certificate):
+    if robot is None and trust_certificate_robot is not True:
+        raise InvalidInputError("robot", None, "the PointMass the certificate is for (or trust_certificate_robot=True "
+                                "to accept the robot the certificate names)")
+    if type(cert) is not Certificate:
         _reject(f"not a Certificate: {type(cert).__name__}")
+    assert isinstance(cert, Certificate)
     if not isinstance(world, WorldModel):
         _reject("world must be a WorldModel")
-    rb = cert.robot
-    if robot is not None and robot != rb:
-        _reject(f"certificate is for robot {rb}, not {robot}")
-    # 7. the world
-    if cert.world_digest != world.digest():
+    for i, o in enumerate(world.obstacles):
+        if type(o) not in _BUILTIN:
+            _reject(f"world obstacle {i} is a {type(o).__name__}: the independent checker reads only the built-in "
+                    "kinds (LinearPrediction, SampledPrediction, PeriodicPrediction, exact types)")
+    rb = _robot("certificate.robot", cert.robot)
+    if robot is not None:
+        mine = _robot("robot", robot)
+        if not _same_robot(rb, mine):
+            _reject(f"certificate is for robot {rb}, not {robot}")
+    # 1. the fields, strictly
+    directions = _int("directions", cert.directions, 1, LIM.MAX_DIRECTIONS)
+    swerve_steps = _int("swerve_steps", cert.swerve_steps, 0, LIM.MAX_SWERVE_STEPS)
+    m = _int("substeps", cert.substeps, 1, LIM.MAX_SUBSTEPS)
+    margin = _num("margin", cert.margin)
+    if not margin >= LIM.MIN_MARGIN:
+        _reject(f"margin = {margin} is below the checker's floor {LIM.MIN_MARGIN:g} m (the rounding bound of the "
+                "valid range, times ten)")
+    claim = _num("clearance", cert.clearance, unbounded=True)
+    if not claim > margin:
+        _reject(f"claimed clearance {claim} is not above the margin {margin}")
+    s = _vec("state", cert.state, 4)
+    u = _vec("control", cert.control, 2)
+    claimed_next = _vec("next_state", cert.next_state, 4)
+    wit = _seq("witness", cert.witness, 2)
+    j = _int("witness[0]", wit[0], 0, LIM.MAX_DIRECTIONS)
+    k = _int("witness[1]", wit[1], 0, LIM.MAX_SWERVE_STEPS)
+    digest = cert.world_digest
+    if not isinstance(digest, str):
+        _reject("world_digest is not a string")
+    N = len(world.obstacles)
+    G_max = (LIM.MAX_PERIODS + 2) * m + 1
+    times_raw = cert.times
+    n_times = len(times_raw) if isinstance(times_raw, (list, tuple)) or (
+        isinstance(times_raw, np.ndarray) and times_raw.ndim == 1) else -1
+    if not (1 <= n_times <= G_max and N * n_times <= LIM.MAX_CHECK_WORK):
+        _reject(f"the certificate has {n_times} sample times for {N} obstacles: at most {G_max} samples and "
+                f"{LIM.MAX_CHECK_WORK} obstacle-samples are checked")
+    # 8. the world
+    if not (digest == world.digest()):
         _reject("world model digest differs: the certificate was made for another world model")
-    # 1. parameters
-    for name in ("radius", "a_max", "dt"):
-        x = getattr(rb, name)
-        if not (isinstance(x, float) and math.isfinite(x) and x > 0):
-            _reject(f"robot.{name} = {x!r} is not a positive number")
-    if not (math.isfinite(cert.margin) and cert.margin >= 0.0):
-        _reject(f"margin = {cert.margin!r} must be >= 0")
-    if cert.substeps < 1 or cert.directions < 1 or cert.swerve_steps < 0:
-        _reject("substeps, directions or swerve_steps out of range")
-    s = [float(x) for x in cert.state]
-    u = [float(x) for x in cert.control]
-    if len(s) != 4 or len(u) != 2 or not all(math.isfinite(x) for x in s + u):
-        _reject("state or control malformed")
-    if math.hypot(*u) > rb.a_max * (1 + 1e-9):
+    # 2. parameters and the transition
+    if not (abs(s[0]) <= LIM.MAX_COORDINATE and abs(s[1]) <= LIM.MAX_COORDINATE
+            and math.hypot(s[2], s[3]) <= LIM.MAX_SPEED):
+        _reject(f"state {s} is outside the valid range")
+    if not math.hypot(*u) <= rb.a_max * (1 + 1e-9):
         _reject(f"|control| = {math.hypot(*u)} exceeds a_max = {rb.a_max}")
     first = Path(rb, tuple(s))  # type: ignore[arg-type]
     first.push(u[0], u[1])
-    if any(abs(a - float(b)) > TOL for a, b in zip(first.end, cert.next_state)) or len(cert.next_state) != 4:
-        _reject(f"next_state {list(cert.next_state)} is not step(state, control) = {list(first.end)}")
-    if rb.v_max is not None and math.hypot(first.end[2], first.end[3]) > rb.v_max * (1 + 1e-9):
+    if not all(_agrees(c, t) for c, t in zip(claimed_next, first.end)):
+        _reject(f"next_state {claimed_next} is not step(state, control) = {list(first.end)}")
+    if rb.v_max is not None and not math.hypot(first.end[2], first.end[3]) <= rb.v_max * (1 + 1e-9):
         _reject("the control drives the speed above v_max")
-    # 2. the witness
-    j, k = cert.witness
-    if not (0 <= k <= cert.swerve_steps and (k == 0 or 0 <= j < cert.directions)):
-        _reject(f"witness {cert.witness} is not in the maneuver family")
-    fam = BrakingManeuvers(cert.directions, cert.swerve_steps)
+    # 3. the witness
+    if not (k <= swerve_steps and (k == 0 or j < directions)):
+        _reject(f"witness {(j, k)} is not in the maneuver family")
+    top = math.hypot(first.end[2], first.end[3]) + k * rb.a_max * rb.dt
+    if not (top / (rb.a_max * rb.dt) + k + 2 <= LIM.MAX_PERIODS + 1):
+        _reject(f"witness {(j, k)} from the next state takes more than {LIM.MAX_PERIODS} periods")
+    fam = BrakingManeuvers(directions, swerve_steps)
     tail, admitted = _maneuver_path(rb, fam, first.end, 0 if k == 0 else j, k)
     if not admitted:
-        _reject(f"witness {cert.witness} exceeds v_max: it is not in E(next_state)")
+        _reject(f"witness {(j, k)} exceeds v_max: it is not in E(next_state)")
     full = Path(rb, tuple(s))  # type: ignore[arg-type]
     resting = s[2] == 0.0 and s[3] == 0.0 and u[0] == 0.0 and u[1] == 0.0 and not tail.periods
     # a robot at rest that stays at rest forever: no moving period at all, the rest phase starts at 0
     full.periods = [] if resting else first.periods + tail.periods
     full.end = tail.end
     for (_, _, _, _, ux, uy) in full.periods:
-        if math.hypot(ux, uy) > rb.a_max * (1 + 1e-9):
+        if not math.hypot(ux, uy) <= rb.a_max * (1 + 1e-9):
             _reject("a control of the path exceeds a_max")
-    # 3. the grid
-    m, dt = cert.substeps, rb.dt
+    # 4. the grid
+    dt = rb.dt
     h = dt / m
     samples = []
     for p, (x, y, vx, vy, ux, uy) in enumerate(full.periods):
@@ -111,54 +236,62 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
                             math.hypot(vx + ux * tau, vy + uy * tau)))
     samples.append((full.t_stop, full.end[0], full.end[1], math.hypot(full.end[2], full.end[3])))
     G = len(samples)
-    times = [float(t) for t in cert.times]
-    if len(times) != G or any(abs(a - b[0]) > TOL for a, b in zip(times, samples)):
-        _reject(f"sample times are not the grid of control + witness {cert.witness} ({G} samples from 0 to {full.t_stop})")
-    obstacles = [RawObstacle(o) for o in world.obstacles]
-    N = len(obstacles)
-    if len(cert.obstacle_speed_bounds) != N or len(cert.rest_distances) != N or len(cert.distances) != N:
-        _reject(f"the certificate speaks of {len(cert.distances)} obstacles, the world has {N}")
-    if len(cert.robot_speed_bounds) != G - 1:
-        _reject("one robot speed bound per sample interval is required")
-    # 4. distances and Lipschitz constants
-    lr = [float(x) for x in cert.robot_speed_bounds]
+    if not n_times == G:
+        _reject(f"sample times are not the grid of control + witness {(j, k)} ({G} samples from 0 to {full.t_stop})")
+    times = _vec("times", times_raw, G)
+    if not all(_agrees(a, b[0]) for a, b in zip(times, samples)):
+        _reject(f"sample times are not the grid of control + witness {(j, k)} ({G} samples from 0 to {full.t_stop})")
+    distances = _mat("distances", cert.distances, N, G)
+    wob = _mat("obstacle_speed_bounds", cert.obstacle_speed_bounds, N, G - 1)
+    rest_claims = _vec("rest_distances", cert.rest_distances, N)
+    lr = _vec("robot_speed_bounds", cert.robot_speed_bounds, G - 1)
+    rest_point = _vec("rest_point", cert.rest_point, 2)
+    wall_claim = _num("wall_clearance", cert.wall_clearance, unbounded=True)
+    # 5. Lipschitz constants: never below the recomputed speeds; the larger one is used
+    L_robot = []
     for g in range(G - 1):
-        if lr[g] < max(samples[g][3], samples[g + 1][3]) - TOL:
-            _reject(f"robot speed bound {lr[g]} on interval {g} is below the robot's speed there")
-    claim = float(cert.clearance)
-    if not claim > cert.margin:
-        _reject(f"claimed clearance {claim} is not above the margin {cert.margin}")
+        true = max(samples[g][3], samples[g + 1][3])
+        if not lr[g] >= true - TOL * max(1.0, true):
+            _reject(f"robot speed bound {lr[g]} on interval {g} is below the robot's speed there ({true})")
+        L_robot.append(max(lr[g], true))
     ex, ey = full.end[0], full.end[1]
-    if abs(float(cert.rest_point[0]) - ex) > TOL or abs(float(cert.rest_point[1]) - ey) > TOL:
-        _reject(f"rest point {list(cert.rest_point)} is not where the witness stops ({ex}, {ey})")
-    for i, ob in enumerate(obstacles):
-        w = float(cert.obstacle_speed_bounds[i])
-        if w < ob.w - TOL:
-            _reject(f"obstacle {i}: claimed speed bound {w} is below its speed {ob.w}")
+    if not (_agrees(rest_point[0], ex) and _agrees(rest_point[1], ey)):
+        _reject(f"rest point {rest_point} is not where the witness stops ({ex}, {ey})")
+    best = math.inf       # this checker's own clearance bound: the verdict rests on it alone
+    for i, o in enumerate(world.obstacles):
+        ob = RawObstacle(o)
         R = rb.radius + ob.radius
-        d = [float(x) for x in cert.distances[i]]
-        if len(d) != G:
-            _reject(f"obstacle {i}: {len(d)} distances for {G} samples")
-        for g, (t, x, y, _) in enumerate(samples):
-            true = _dist(x, y, *ob.at(t))
-            if abs(true - d[g]) > TOL:
-                _reject(f"obstacle {i}: distance at t = {t} claimed {d[g]}, recomputed {true}")
+        d = [_dist(x, y, *ob.at(t)) for (t, x, y, _) in samples]
+        for g in range(G):
+            if not _agrees(distances[i][g], d[g]):
+                _reject(f"obstacle {i}: distance at t = {samples[g][0]} claimed {distances[i][g]}, recomputed {d[g]}")
         for g in range(G - 1):
-            bound = 0.5 * (d[g] + d[g + 1] - (lr[g] + w) * h) - R
-            if bound < claim - TOL:
+            true_w = ob.w_on(samples[g][0], samples[g + 1][0])
+            if not wob[i][g] >= true_w - TOL * max(1.0, true_w):
+                _reject(f"obstacle {i}: claimed speed bound {wob[i][g]} on interval {g} is below its speed there "
+                        f"({true_w})")
+            bound = 0.5 * (d[g] + d[g + 1] - (L_robot[g] + max(wob[i][g], true_w)) * h) - R
+            if not bound > margin:
                 _reject(f"obstacle {i}: Lipschitz bound {bound} on [{samples[g][0]}, {samples[g + 1][0]}] "
-                        f"is below the claimed clearance {claim}")
-        # 5. rest phase
-        rd = float(cert.rest_distances[i])
+                        f"is not above the margin {margin}")
+            best = min(best, bound)
+        # 6. rest phase
         true = ob.trace_distance(ex, ey, full.t_stop)
-        if rd > true + TOL:
-            _reject(f"obstacle {i}: rest distance claimed {rd}, exact {true}")
-        if rd - R < claim - TOL:
-            _reject(f"obstacle {i}: rest clearance {rd - R} is below the claimed clearance {claim}")
+        if not _agrees(rest_claims[i], true):
+            _reject(f"obstacle {i}: rest distance claimed {rest_claims[i]}, exact {true}")
+        if not true - R > margin:
+            _reject(f"obstacle {i}: rest clearance {true - R} is not above the margin {margin}")
+        best = min(best, true - R)
     if world.workspace is not None:
         walls = path_clearance(rb, full, WorldModel([], world.workspace), m, rest=False)
-        wc = float(cert.wall_clearance)
-        if wc > walls + TOL:
-            _reject(f"wall clearance claimed {wc}, exact {walls}")
-        if wc < claim - TOL:
-            _reject(f"wall clearance {wc} is below the claimed clearance {claim}")
+        if not _agrees(wall_claim, walls):
+            _reject(f"wall clearance claimed {wall_claim}, exact {walls}")
+        if not walls > margin:
+            _reject(f"wall clearance {walls} is not above the margin {margin}")
+        best = min(best, walls)
+    elif not wall_claim == math.inf:
+        _reject(f"wall clearance claimed {wall_claim} in a world without walls (inf)")
+    if not best > margin:      # also catches a NaN that slipped through anything above
+        _reject(f"the recomputed clearance {best} is not above the margin {margin}")
+    if not (best >= claim - TOL * max(1.0, abs(best)) if math.isfinite(claim) else best == math.inf):
+        _reject(f"claimed clearance {claim} exceeds the recomputed bound {best}")

@@ -26,6 +26,9 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
+from safety.limits import MAX_COORDINATE, MAX_PERIODS, MAX_SPEED, MAX_SUBSTEPS, MIN_MARGIN
 from safety.checker import DEFAULT_MARGIN, DEFAULT_SUBSTEPS, Verdict
 from safety.errors import InvalidInputError
 from safety.maneuvers import BrakingManeuvers
@@ -76,11 +79,9 @@ class RawObstacle:
             self.t = [float(x) for x in pred.times]
             self.q = [(float(a), float(b)) for a, b in pred.samples]
             self.v = [float(x) for x in pred.tail_velocity]
-            w = math.hypot(self.v[0], self.v[1])
-            for i in range(len(self.t) - 1):
-                seg = _dist(*self.q[i], *self.q[i + 1]) / (self.t[i + 1] - self.t[i])
-                w = max(w, seg)
-            self.w = w
+            self.seg_speed = [_dist(*self.q[i], *self.q[i + 1]) / (self.t[i + 1] - self.t[i])
+                              for i in range(len(self.t) - 1)]
+            self.w = max([math.hypot(self.v[0], self.v[1])] + self.seg_speed)
         elif isinstance(pred, PeriodicPrediction):
             self.kind = "periodic"
             self.q = [(float(a), float(b)) for a, b in pred.vertices]
@@ -105,6 +106,18 @@ class RawObstacle:
         for i in range(len(self.t) - 1):
             if self.t[i + 1] > t0:
                 w = max(w, _dist(*self.q[i], *self.q[i + 1]) / (self.t[i + 1] - self.t[i]))
+        return w
+
+    def w_on(self, ta: float, tb: float) -> float:
+        """A bound on the speed during ``[ta, tb]``: the speeds of the pieces of motion that overlap it
+        (for samples: the segments ``[t_i, t_i+1]`` meeting ``(ta, tb)`` and the tail once ``tb`` passes
+        the last sample); the constant speed of the other kinds."""
+        if self.kind != "sampled":
+            return self.w
+        w = math.hypot(self.v[0], self.v[1]) if tb > self.t[-1] else 0.0
+        for i, sp in enumerate(self.seg_speed):
+            if self.t[i] < tb and self.t[i + 1] > ta:
+                w = max(w, sp)
         return w
 
     def at(self, t: float) -> tuple[float, float]:
@@ -259,20 +272,41 @@ class ReferenceChecker:
 
     def __init__(self, robot: PointMass, maneuvers: BrakingManeuvers | None = None, *,
                  substeps: int = DEFAULT_SUBSTEPS, margin: float = DEFAULT_MARGIN):
+        if not isinstance(robot, PointMass):
+            raise InvalidInputError("robot", robot, "a PointMass")
         self.robot = robot
         self.maneuvers = BrakingManeuvers() if maneuvers is None else maneuvers
+        if not isinstance(self.maneuvers, BrakingManeuvers):
+            raise InvalidInputError("maneuvers", maneuvers, "a BrakingManeuvers")
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= MAX_SUBSTEPS:
+            raise InvalidInputError("substeps", substeps, f"an integer in [1, {MAX_SUBSTEPS}]")
+        if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not MIN_MARGIN <= margin <= 1e3:
+            raise InvalidInputError("margin", margin, f"a number in [{MIN_MARGIN:g}, 1e3]")
         self.substeps = int(substeps)
         self.margin = float(margin)
 
     def _state(self, state) -> tuple[float, float, float, float]:
-        s = tuple(float(x) for x in state)
-        if len(s) != 4 or not all(math.isfinite(x) for x in s):
+        try:
+            items = list(state)
+        except TypeError:
+            raise InvalidInputError("state", state, "4 finite numbers (x, y, vx, vy)") from None
+        if len(items) != 4 or not all(isinstance(x, (int, float, np.integer, np.floating))
+                                      and not isinstance(x, (bool, np.bool_)) for x in items):
             raise InvalidInputError("state", state, "4 finite numbers (x, y, vx, vy)")
+        s = tuple(float(x) for x in items)
+        if not all(math.isfinite(x) for x in s):
+            raise InvalidInputError("state", state, "4 finite numbers (x, y, vx, vy)")
+        if not (abs(s[0]) <= MAX_COORDINATE and abs(s[1]) <= MAX_COORDINATE and math.hypot(s[2], s[3]) <= MAX_SPEED):
+            raise InvalidInputError("state", list(s), "a state in the valid range (docs/choices.md \"Limits\")")
         return s  # type: ignore[return-value]
 
     def maneuver_path(self, state, maneuver: tuple[int, int]) -> tuple[Path, bool]:
         j, k = maneuver
-        return _maneuver_path(self.robot, self.maneuvers, self._state(state), 0 if k == 0 else j, k)
+        s = self._state(state)
+        rb = self.robot
+        if not math.hypot(s[2], s[3]) / (rb.a_max * rb.dt) + 2 * k + 2 <= MAX_PERIODS + 1:
+            raise InvalidInputError("state", list(s), f"a state whose maneuvers take at most {MAX_PERIODS} periods")
+        return _maneuver_path(rb, self.maneuvers, s, 0 if k == 0 else j, k)
 
     def maneuver_clearance(self, state, maneuver: tuple[int, int], world: WorldModel, t0: float = 0.0) -> float:
         """``c(e(j, k))`` from ``state`` reached at model time ``t0``, or ``-inf`` when ``e`` is not in E(s)."""

@@ -6,9 +6,14 @@ disk clear of every predicted obstacle and inside the workspace for **all**
 ``t >= 0``. Hence ``s'`` is not an ICS and the transition is collision-free.
 The certificate carries everything that claim rests on: robot and maneuver
 parameters, the sample times, the centre distances there, the Lipschitz
-constants (robot speed bounds per interval and obstacle speed bounds), the
-rest-phase trace distances, the wall clearance, the margin and the resulting
-clearance lower bound. ``proofs.check_certificate`` re-derives all of it.
+constants (robot speed bounds per interval and obstacle speed bounds per
+interval), the rest-phase trace distances, the wall clearance, the margin and
+the resulting clearance lower bound. ``proofs.check_certificate`` re-derives all
+of it.
+
+Reading a certificate (:meth:`Certificate.from_dict`, :meth:`Certificate.from_json`) is
+strict: exactly the format's keys, exact integers, finite floats (``"inf"`` only where a
+clearance is unbounded), exact shapes, sizes bounded before any array is built.
 """
 
 from __future__ import annotations
@@ -20,18 +25,57 @@ from dataclasses import dataclass
 import numpy as np
 
 from .checker import ICSChecker
+from . import _validate as V
+from . import limits as LIM
 from .errors import InvalidInputError
 from .maneuvers import integrate
 from .robot import PointMass, zoh_step
-from .world import WorldModel
+from .world import WorldModel, is_builtin
 
 __all__ = ["Certificate", "Refusal", "certify"]
 
-FORMAT = "ics-certificate/1"
+FORMAT = "ics-certificate/2"
+#: The most a certificate's JSON text may weigh before it is parsed (bytes).
+MAX_JSON_BYTES = 64 << 20
+_KEYS = {"format", "robot", "directions", "swerve_steps", "substeps", "margin", "state", "control", "next_state",
+         "witness", "world_digest", "times", "robot_speed_bounds", "obstacle_speed_bounds", "distances",
+         "rest_point", "rest_distances", "wall_clearance", "clearance"}
 
 
 def _enc(x: float) -> float | str:
     return x if math.isfinite(x) else repr(float(x))
+
+
+def _unbounded(field: str, x: object) -> float:
+    """A clearance: a finite float, or the string ``"inf"`` (nothing bounds it); nothing else."""
+    if x == "inf" and isinstance(x, str):
+        return math.inf
+    return V.real(field, x)
+
+
+def _list(field: str, x: object, n: int | None, limit: int) -> list:
+    """``x`` is a list (of length ``n`` when given, at most ``limit``)."""
+    if isinstance(x, np.ndarray):
+        x = x.tolist()
+    if not isinstance(x, list) or (n is not None and len(x) != n) or len(x) > limit:
+        want = f"a list of {n} entries" if n is not None else f"a list of at most {limit} entries"
+        raise InvalidInputError(field, x if not isinstance(x, list) else f"a list of {len(x)}", want)
+    return x
+
+
+def _floats(field: str, x: object, n: int | None, limit: int = LIM.MAX_CHECK_WORK) -> np.ndarray:
+    lst = _list(field, x, n, limit)
+    if not lst:
+        return np.zeros(0)
+    return V.array(field, lst, (None,)).copy()
+
+
+def _matrix(field: str, x: object, rows: int, cols: int) -> np.ndarray:
+    lst = _list(field, x, rows, LIM.MAX_OBSTACLES)
+    out = np.zeros((rows, cols))
+    for i, r in enumerate(lst):
+        out[i] = _floats(f"{field}[{i}]", r, cols) if cols else np.zeros(0)
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,7 +94,7 @@ class Certificate:
     world_digest: str
     times: np.ndarray                  # (G,) model times of the samples, 0 .. t_stop
     robot_speed_bounds: np.ndarray     # (G-1,) max robot speed on each sample interval
-    obstacle_speed_bounds: np.ndarray  # (N,) w_i
+    obstacle_speed_bounds: np.ndarray  # (N, G-1) w_i bounding b_i's speed on each sample interval
     distances: np.ndarray              # (N, G) |p(t_g) - b_i(t_g)|
     rest_point: np.ndarray             # (2,) where the robot comes to rest
     rest_distances: np.ndarray         # (N,) exact distance from rest_point to the trace of b_i after t_stop
@@ -61,9 +105,11 @@ class Certificate:
 
     @property
     def t_stop(self) -> float:
+        """When the witness is at rest (model time, s from the state's period start)."""
         return float(self.times[-1])
 
     def to_dict(self) -> dict:
+        """JSON-ready record of every field (``format`` ``ics-certificate/2``); see :meth:`from_dict`."""
         return {
             "format": FORMAT, "robot": self.robot.to_dict(), "directions": self.directions,
             "swerve_steps": self.swerve_steps, "substeps": self.substeps, "margin": self.margin,
@@ -81,38 +127,91 @@ class Certificate:
         return json.dumps(self.to_dict(), allow_nan=False)
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Certificate":
-        if not isinstance(d, dict) or d.get("format") != FORMAT:
-            raise InvalidInputError("certificate.format", d.get("format") if isinstance(d, dict) else d, repr(FORMAT))
-        try:
-            n_obs = len(d["obstacle_speed_bounds"])
-            return cls(
-                robot=PointMass.from_dict(d["robot"]), directions=int(d["directions"]),
-                swerve_steps=int(d["swerve_steps"]), substeps=int(d["substeps"]), margin=float(d["margin"]),
-                state=np.array(d["state"], float), control=np.array(d["control"], float),
-                next_state=np.array(d["next_state"], float), witness=(int(d["witness"][0]), int(d["witness"][1])),
-                world_digest=str(d["world_digest"]), times=np.array(d["times"], float),
-                robot_speed_bounds=np.array(d["robot_speed_bounds"], float),
-                obstacle_speed_bounds=np.array(d["obstacle_speed_bounds"], float),
-                distances=np.array(d["distances"], float).reshape(n_obs, -1) if n_obs else np.zeros((0, len(d["times"]))),
-                rest_point=np.array(d["rest_point"], float), rest_distances=np.array(d["rest_distances"], float),
-                wall_clearance=float(d["wall_clearance"]), clearance=float(d["clearance"]),
-            )
-        except (KeyError, TypeError, ValueError, IndexError) as e:
-            raise InvalidInputError("certificate", type(e).__name__ + ": " + str(e), "a complete certificate record") from None
+    def from_dict(cls, d: object) -> "Certificate":
+        """Read a record of :meth:`to_dict` strictly; raises :class:`InvalidInputError` naming the field.
+
+        Exactly the format's keys; ``directions``, ``swerve_steps``, ``substeps`` and the witness
+        exact integers in range; every number finite (``"inf"`` allowed only for ``clearance`` and
+        ``wall_clearance``); ``state``/``next_state`` 4 numbers, ``control``/``rest_point`` 2,
+        ``times`` G, ``robot_speed_bounds`` G-1, ``distances`` N x G, ``obstacle_speed_bounds``
+        N x (G-1), ``rest_distances`` N, with N x G at most ``limits.MAX_CHECK_WORK``."""
+        if not isinstance(d, dict):
+            raise InvalidInputError("certificate", type(d).__name__, "a dict (a certificate record)")
+        if d.get("format") != FORMAT:
+            raise InvalidInputError("certificate.format", d.get("format"), repr(FORMAT))
+        if set(d) != _KEYS:
+            extra, missing = sorted(map(str, set(d) - _KEYS)), sorted(_KEYS - set(d))
+            raise InvalidInputError("certificate", f"missing {missing}, unknown {extra}", "exactly the format's keys")
+        wit = _list("certificate.witness", d["witness"], 2, 2)
+        times = _floats("certificate.times", d["times"], None)
+        G = times.shape[0]
+        if G < 1:
+            raise InvalidInputError("certificate.times", [], "at least one sample time")
+        dist = _list("certificate.distances", d["distances"], None, LIM.MAX_OBSTACLES)
+        N = len(dist)
+        if N * G > LIM.MAX_CHECK_WORK:
+            raise InvalidInputError("certificate", f"{N} obstacles x {G} samples", f"at most {LIM.MAX_CHECK_WORK}")
+        digest = d["world_digest"]
+        if not (isinstance(digest, str) and len(digest) == 64 and all(c in "0123456789abcdef" for c in digest)):
+            raise InvalidInputError("certificate.world_digest", digest, "a SHA-256 digest (64 lowercase hex digits)")
+        return cls(
+            robot=PointMass.from_dict(d["robot"]),
+            directions=V.integer("certificate.directions", d["directions"], minimum=1, maximum=LIM.MAX_DIRECTIONS),
+            swerve_steps=V.integer("certificate.swerve_steps", d["swerve_steps"], minimum=0,
+                                   maximum=LIM.MAX_SWERVE_STEPS),
+            substeps=V.integer("certificate.substeps", d["substeps"], minimum=1, maximum=LIM.MAX_SUBSTEPS),
+            margin=V.real("certificate.margin", d["margin"]),
+            state=_floats("certificate.state", d["state"], 4), control=_floats("certificate.control", d["control"], 2),
+            next_state=_floats("certificate.next_state", d["next_state"], 4),
+            witness=(V.integer("certificate.witness[0]", wit[0], minimum=0, maximum=LIM.MAX_DIRECTIONS),
+                     V.integer("certificate.witness[1]", wit[1], minimum=0, maximum=LIM.MAX_SWERVE_STEPS)),
+            world_digest=digest, times=times,
+            robot_speed_bounds=_floats("certificate.robot_speed_bounds", d["robot_speed_bounds"], G - 1),
+            obstacle_speed_bounds=_matrix("certificate.obstacle_speed_bounds", d["obstacle_speed_bounds"], N, G - 1),
+            distances=_matrix("certificate.distances", dist, N, G),
+            rest_point=_floats("certificate.rest_point", d["rest_point"], 2),
+            rest_distances=_floats("certificate.rest_distances", d["rest_distances"], N),
+            wall_clearance=_unbounded("certificate.wall_clearance", d["wall_clearance"]),
+            clearance=_unbounded("certificate.clearance", d["clearance"]),
+        )
 
     @classmethod
-    def from_json(cls, text: str) -> "Certificate":
-        try:
-            d = json.loads(text)
-        except (TypeError, ValueError) as e:
-            raise InvalidInputError("certificate JSON", str(e), "valid JSON") from None
+    def from_json(cls, text: str | bytes) -> "Certificate":
+        """Parse JSON text strictly (no ``NaN``/``Infinity`` literals, no huge integers, bounded size
+        and nesting), then :meth:`from_dict`."""
+        d = strict_json("certificate JSON", text)
         return cls.from_dict(d)
 
-    def check(self, world: WorldModel, robot: PointMass | None = None) -> None:
-        """Re-verify with the independent checker (raises ``proofs.CertificateRejected``)."""
+    def check(self, world: WorldModel, robot: PointMass | None = None, *, trust_certificate_robot: bool = False) -> None:
+        """Re-verify with the independent checker (raises ``proofs.CertificateRejected``); see
+        :func:`proofs.check_certificate` for ``robot`` and ``trust_certificate_robot``."""
         from proofs import check_certificate  # the checker lives apart from the engine
-        check_certificate(self, world, robot=robot)
+        check_certificate(self, world, robot=robot, trust_certificate_robot=trust_certificate_robot)
+
+
+def _no_constant(name: str) -> None:
+    raise ValueError(f"the literal {name} is not a JSON number")
+
+
+def _small_int(text: str) -> int:
+    if len(text) > 20:
+        raise ValueError(f"an integer of {len(text)} digits")
+    return int(text)
+
+
+def strict_json(field: str, text: object, limit: int = MAX_JSON_BYTES) -> object:
+    """``json.loads`` that refuses ``NaN``/``Infinity``, integers over 20 digits, more than ``limit``
+    bytes and deep nesting, raising :class:`InvalidInputError` naming ``field``."""
+    if not isinstance(text, (str, bytes, bytearray)):
+        raise InvalidInputError(field, type(text).__name__, "JSON text (str or bytes)")
+    if len(text) > limit:
+        raise InvalidInputError(field, f"{len(text)} bytes", f"at most {limit} bytes")
+    try:
+        return json.loads(text, parse_constant=_no_constant, parse_int=_small_int)
+    except RecursionError:
+        raise InvalidInputError(field, "deeply nested JSON", "JSON nested at most a few hundred levels") from None
+    except (TypeError, ValueError) as e:
+        raise InvalidInputError(field, str(e)[:200], "valid JSON") from None
 
 
 @dataclass(frozen=True)
@@ -138,6 +237,14 @@ def certify(checker: ICSChecker, state: object, control: object, world: WorldMod
     u = robot.control(control)
     if not isinstance(world, WorldModel):
         raise InvalidInputError("world", world, "a WorldModel")
+    for i, o in enumerate(world.obstacles):
+        if not is_builtin(o):
+            raise InvalidInputError(f"world.obstacles[{i}]", type(o).__name__, "a LinearPrediction, SampledPrediction "
+                                    "or PeriodicPrediction: a certificate is checked independently from the raw data "
+                                    "of these kinds only (a user-defined prediction can be checked, not certified)")
+    if hint is not None:
+        hint = checker.maneuvers.validate(hint)
+    checker._in_range(s)
     if not robot.control_ok(u):
         return Refusal("control_bound", f"|u| = {float(np.hypot(*u))} exceeds a_max = {robot.a_max}")
     if checker.compiled:   # the admissible case in one compiled call (the same tests as below)
@@ -157,10 +264,13 @@ def certify(checker: ICSChecker, state: object, control: object, world: WorldMod
         return Refusal("next_state_ics", "the next state is in ICS_E: every braking maneuver from it collides", tc)
     cert = build_certificate(checker, s, u, verdict.witness, world)  # type: ignore[arg-type]
     if not cert.clearance > checker.margin:
-        # only when a resting robot's exact transition window passed but the certificate's
-        # Lipschitz intervals for that period do not: refuse rather than issue an unprovable claim
-        return Refusal("transition_collides", "the transition at rest cannot be proven by the certificate's "
-                       "sample intervals", cert.clearance)
+        # the certificate's per-interval bounds are never looser than the engine's, so this happens
+        # only when a resting robot's exact transition window passed but the certificate's Lipschitz
+        # intervals for that period do not: refuse rather than issue an unprovable claim
+        resting = float(s[2]) == 0.0 and float(s[3]) == 0.0
+        why = ("the robot at rest passed the exact window test of the period, but" if resting else "")
+        return Refusal("transition_collides", f"{why} the certificate's sample intervals prove only a clearance of "
+                       f"{cert.clearance} <= margin {checker.margin}".strip(), cert.clearance)
     return cert
 
 
@@ -195,12 +305,15 @@ def build_certificate(checker: ICSChecker, s: np.ndarray, u: np.ndarray, witness
     lspeed = np.maximum(speed[:-1], speed[1:])
     obs = world.obstacles
     N = len(obs)
-    w = frame.w
+    # each obstacle's speed bound on each interval: its bound from the interval's start on (never
+    # above what the engine used: the global bound for the transition, from dt on for the witness)
+    starts_t = times[:-1]
+    w = np.stack([o.speed_bounds_from(starts_t) for o in obs]) if N else np.zeros((0, len(starts_t)))
     clearance = np.inf
     if N:
         B = frame.obs_pos
         dist = np.hypot(pos[None, :, 0] - B[..., 0], pos[None, :, 1] - B[..., 1])              # (N, G)
-        bound = 0.5 * (dist[:, :-1] + dist[:, 1:] - (lspeed[None, :] + w[:, None]) * h) - frame.R[:, None]
+        bound = 0.5 * (dist[:, :-1] + dist[:, 1:] - (lspeed[None, :] + w) * h) - frame.R[:, None]
         cw = checker._compiled_world(world, P) if checker.compiled else None
         if cw is not None:           # exact distances (no lower-bound shortcut: enough = inf), compiled
             from ._kernel import rest_distances

@@ -34,6 +34,7 @@ import numpy as np
 
 from . import _kernel
 from . import _validate as V
+from . import limits as LIM
 from .errors import InvalidInputError
 from .maneuvers import BrakingManeuvers, ManeuverPlan
 from .robot import PointMass
@@ -42,8 +43,9 @@ from .world import SampledPrediction, WorldModel
 __all__ = ["ICSChecker", "Verdict", "DEFAULT_MARGIN", "DEFAULT_SUBSTEPS"]
 
 #: Clearance a certificate must exceed, in metres: absorbs floating-point
-#: rounding (~1e-13 m at 100 m coordinates) with orders of magnitude to spare.
-DEFAULT_MARGIN = 1e-6
+#: rounding (~1e-13 m at 100 m coordinates; < 1e-7 m anywhere in the valid range,
+#: :mod:`safety.limits`). It is also the least margin accepted (``limits.MIN_MARGIN``).
+DEFAULT_MARGIN = LIM.MIN_MARGIN
 #: Samples per control period for the Lipschitz bound (h = dt / substeps).
 DEFAULT_SUBSTEPS = 4
 
@@ -195,7 +197,10 @@ class ICSChecker:
     """Fast ICS checker over the maneuver family ``maneuvers`` (SPEC §4-6).
 
     ``substeps`` samples per period for the Lipschitz bound; ``margin`` [m] the
-    clearance a certified maneuver must exceed.
+    clearance a certified maneuver must exceed (at least ``limits.MIN_MARGIN``, the rounding
+    bound of the valid range times ten); ``chunk`` maneuvers per vectorised batch of the numpy
+    engine; ``compiled`` (a bool) selects the compiled engine when the world packs.
+    Raises :class:`InvalidInputError` for any out-of-range parameter.
     """
 
     def __init__(self, robot: PointMass, maneuvers: BrakingManeuvers | None = None, *,
@@ -208,11 +213,12 @@ class ICSChecker:
             raise InvalidInputError("maneuvers", maneuvers, "a BrakingManeuvers")
         self.robot = robot
         self.maneuvers = maneuvers
-        self.substeps = V.integer("substeps", substeps, minimum=1)
-        self.margin = V.real("margin", margin, nonnegative=True)
-        self.chunk = V.integer("chunk", chunk, minimum=1)
+        self.substeps = V.integer("substeps", substeps, minimum=1, maximum=LIM.MAX_SUBSTEPS)
+        self.margin = V.real("margin", margin, minimum=LIM.MIN_MARGIN, maximum=LIM.MAX_RADIUS)
+        self.chunk = V.integer("chunk", chunk, minimum=1, maximum=1 << 20)
         #: use the compiled engine (:mod:`safety._kernel`) in :meth:`check` when the world packs
-        self.compiled = bool(compiled)
+        self.compiled = V.boolean("compiled", compiled)
+        self._max_at = int(LIM.MAX_TIME / robot.dt)
         self._orders: dict = {}
         #: where each maneuver last failed (obstacle, interval), read and written by the compiled
         #: engine as a probe hint; any content is sound (a probe only reports genuine failures)
@@ -229,7 +235,11 @@ class ICSChecker:
         state of a decision is checked with ``at_period=1`` on the same model and its caches)."""
         s = self.robot.state(state)
         _check_world(world)
-        at = at_period if type(at_period) is int and at_period >= 0 else V.integer("at_period", at_period, minimum=0)
+        at = at_period if type(at_period) is int and 0 <= at_period <= self._max_at else \
+            V.integer("at_period", at_period, minimum=0, maximum=self._max_at)
+        if hint is not None:
+            hint = self.maneuvers.validate(hint)
+        self._in_range(s)
         if self.compiled:
             v = self._check_compiled(s, world, hint, at=at)
             if v is not None:
@@ -260,13 +270,22 @@ class ICSChecker:
                 return Verdict(False, tuple(int(x) for x in plan.ids[idx[best]]), float(clr[best]), done)
         return Verdict(True, None, float("-inf"), len(order))
 
-    def check_many(self, states: np.ndarray, world: WorldModel, batch: int = 1024, at_period: int = 0) -> list[Verdict]:
-        """:meth:`check` for many states (C, 4) at once, vectorised across states and maneuvers
-        (no early exit inside the batch; the witness is the best certified maneuver). No validation."""
+    def check_many(self, states: object, world: WorldModel, batch: int = 1024, at_period: int = 0) -> list[Verdict]:
+        """:meth:`check` for many states ``(C, 4)`` at once (the same verdicts; the witness may be
+        another certified maneuver). Validated as :meth:`check` validates one state: every row finite
+        and in range, an ``(C, 4)`` array of real numbers (``C = 0`` gives ``[]``)."""
         from .maneuvers import integrate
-        C = states.shape[0]
-        if C == 0:
+        if isinstance(states, (list, tuple)) and len(states) == 0:
             return []
+        if isinstance(states, np.ndarray) and states.ndim == 2 and states.shape[0] == 0 and states.shape[1] == 4:
+            return []
+        states = V.array("states", states, (None, 4))
+        _check_world(world)
+        batch = V.integer("batch", batch, minimum=1, maximum=1 << 20)
+        at_period = V.integer("at_period", at_period, minimum=0, maximum=self._max_at)
+        for c in range(states.shape[0]):
+            self._in_range(self.robot.state(states[c], f"states[{c}]"))
+        C = states.shape[0]
         if self.compiled:   # one state at a time, with early exit, is faster compiled
             out = [self._check_compiled(st, world, None, at=at_period) for st in states]
             if all(v is not None for v in out):
@@ -335,6 +354,21 @@ class ICSChecker:
         out = (grid[2], _speeds_from(world, at * self.robot.dt) if at else frame.w, frame.R) + kd
         world._cache[key] = (grid[0], out)
         return out
+
+    def _in_range(self, s: np.ndarray) -> None:
+        """Refuse a state whose maneuvers leave the valid range (:mod:`safety.limits`): more than
+        ``MAX_PERIODS`` periods or ``MAX_HORIZON`` seconds, or (uncapped) faster than ``MAX_SPEED``."""
+        robot, fam = self.robot, self.maneuvers
+        speed = math.hypot(float(s[2]), float(s[3]))
+        top = speed + fam.swerve_steps * robot.a_max * robot.dt
+        if robot.v_max is None and not top <= LIM.MAX_SPEED:
+            raise InvalidInputError("state", s.tolist(), f"a state whose swerves stay below {LIM.MAX_SPEED:g} m/s "
+                                    f"(they reach {top:.6g} m/s: the valid range, docs/choices.md \"Limits\")")
+        P = self._periods(speed)
+        if not (P <= LIM.MAX_PERIODS and P * robot.dt <= LIM.MAX_HORIZON):
+            raise InvalidInputError("state", s.tolist(), f"a state whose maneuvers take at most {LIM.MAX_PERIODS} periods "
+                                    f"and {LIM.MAX_HORIZON:g} s (they may take {P} periods of {robot.dt:g} s: speed "
+                                    "/ (a_max dt) too large; the valid range, docs/choices.md \"Limits\")")
 
     def _periods(self, speed: float) -> int:
         """Periods any maneuver of E(s) may need from a state of ``speed``: k swerves, then the
@@ -427,9 +461,10 @@ class ICSChecker:
         return int(c), Verdict(False, (0, 0) if k == 0 else (j, k), float(clr), int(oi) + 1), float(tc), int(n)
 
     def maneuver_clearance(self, state: object, maneuver: tuple[int, int], world: WorldModel) -> float:
-        """The clearance lower bound ``c(e)`` of one maneuver (``-inf`` if not in E(s))."""
+        """The clearance lower bound ``c(e)`` [m] of one maneuver (``-inf`` if not in E(s))."""
         s = self.robot.state(state)
         _check_world(world)
+        self._in_range(s)
         i = self.maneuvers.index(maneuver)
         plan = self.maneuvers.plan(self.robot, s)
         if not plan.admitted[i]:
@@ -442,6 +477,8 @@ class ICSChecker:
         s = self.robot.state(state)
         u = self.robot.control(control)
         _check_world(world)
+        if not self.robot.control_ok(u):
+            raise InvalidInputError("control", u.tolist(), f"an acceleration with |u| <= a_max = {self.robot.a_max}")
         return float(self.transitions_clearance(s, u[None, :], world)[0])
 
     def transitions_clearance(self, state: np.ndarray, controls: np.ndarray, world: WorldModel) -> np.ndarray:

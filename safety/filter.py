@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate as V
+from . import limits as LIM
 from .certify import Certificate, Refusal, certify
 from .checker import ICSChecker
 from .errors import InvalidInputError
@@ -74,12 +75,13 @@ class SafetyFilter:
             raise InvalidInputError("checker", checker, "an ICSChecker")
         self.checker = checker
         self.robot = checker.robot
-        self.rings = V.integer("rings", rings, minimum=1)
-        self.directions = V.integer("directions", directions, minimum=1)
-        self.max_constraints = V.integer("max_constraints", max_constraints, minimum=1)
-        self.buffer = V.real("buffer", buffer, nonnegative=True)
-        self.bisections = V.integer("bisections", bisections, minimum=0)
-        self.budget = None if budget is None else V.integer("budget", budget, minimum=0)
+        # upper limits keep a call's work bounded (the pool has 1 + rings x directions points)
+        self.rings = V.integer("rings", rings, minimum=1, maximum=64)
+        self.directions = V.integer("directions", directions, minimum=1, maximum=1024)
+        self.max_constraints = V.integer("max_constraints", max_constraints, minimum=1, maximum=1024)
+        self.buffer = V.real("buffer", buffer, nonnegative=True, maximum=LIM.MAX_RADIUS)
+        self.bisections = V.integer("bisections", bisections, minimum=0, maximum=64)
+        self.budget = None if budget is None else V.integer("budget", budget, minimum=0, maximum=1 << 20)
         a = self.robot.a_max
         grid = [np.zeros(2)]
         for i in range(1, self.rings + 1):

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validate as V
+from . import limits as LIM
 from .errors import InvalidInputError
 from .robot import PointMass, zoh_step
 
@@ -63,8 +64,10 @@ class BrakingManeuvers:
     swerve_steps: int = 10
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "directions", V.integer("maneuvers.directions", self.directions, minimum=1))
-        object.__setattr__(self, "swerve_steps", V.integer("maneuvers.swerve_steps", self.swerve_steps, minimum=0))
+        object.__setattr__(self, "directions", V.integer("maneuvers.directions", self.directions, minimum=1,
+                                                         maximum=LIM.MAX_DIRECTIONS))
+        object.__setattr__(self, "swerve_steps", V.integer("maneuvers.swerve_steps", self.swerve_steps, minimum=0,
+                                                           maximum=LIM.MAX_SWERVE_STEPS))
         units = np.array([[math.cos(2 * math.pi * j / self.directions), math.sin(2 * math.pi * j / self.directions)]
                           for j in range(self.directions)])
         units.setflags(write=False)
@@ -80,10 +83,13 @@ class BrakingManeuvers:
         return self._ids  # type: ignore[attr-defined]
 
     def validate(self, maneuver: object) -> Maneuver:
-        try:
-            j, k = (int(x) for x in maneuver)  # type: ignore[union-attr]
-        except (TypeError, ValueError):
-            raise InvalidInputError("maneuver", maneuver, "a pair (j, k) of integers") from None
+        """``maneuver`` as a member ``(j, k)`` of the family (``(0, 0)`` for any brake ``(j, 0)``);
+        a pair of integers (``(1.5, 2)`` is refused, not truncated)."""
+        pair = tuple(maneuver) if isinstance(maneuver, (tuple, list, np.ndarray)) else None
+        if pair is None or len(pair) != 2 or not all(
+                isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_)) for x in pair):
+            raise InvalidInputError("maneuver", maneuver, "a pair (j, k) of integers")
+        j, k = int(pair[0]), int(pair[1])
         m = (0, 0) if k == 0 else (j, k)
         if m not in self._index:  # type: ignore[attr-defined]
             raise InvalidInputError("maneuver", maneuver,

@@ -9,11 +9,13 @@ the exact step is (SPEC §3.1)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import _validate as V
+from . import limits as LIM
 from .errors import InvalidInputError
 
 __all__ = ["PointMass", "zoh_step"]
@@ -58,17 +60,27 @@ class PointMass:
     v_max: float | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "radius", V.real("robot.radius", self.radius, positive=True))
-        object.__setattr__(self, "a_max", V.real("robot.a_max", self.a_max, positive=True))
-        object.__setattr__(self, "dt", V.real("robot.dt", self.dt, positive=True))
+        object.__setattr__(self, "radius", V.real("robot.radius", self.radius, positive=True, maximum=LIM.MAX_RADIUS))
+        object.__setattr__(self, "a_max", V.real("robot.a_max", self.a_max, positive=True,
+                                                 maximum=LIM.MAX_ACCELERATION))
+        object.__setattr__(self, "dt", V.real("robot.dt", self.dt, minimum=LIM.MIN_DT, maximum=LIM.MAX_DT))
         if self.v_max is not None:
-            object.__setattr__(self, "v_max", V.real("robot.v_max", self.v_max, positive=True))
+            object.__setattr__(self, "v_max", V.real("robot.v_max", self.v_max, positive=True, maximum=LIM.MAX_SPEED))
 
     # -- validation -------------------------------------------------------
     @staticmethod
     def state(state: object, field: str = "state") -> np.ndarray:
-        """``state`` as a read-only float array of shape (4,), validated."""
-        return V.array(field, state, (4,))
+        """``state`` as a read-only float array of shape (4,), validated: finite real numbers, the
+        position within ``MAX_COORDINATE`` and the speed within ``MAX_SPEED`` (:mod:`safety.limits`)."""
+        s = V.array(field, state, (4,))
+        x, y, vx, vy = (float(c) for c in s)
+        if not (abs(x) <= LIM.MAX_COORDINATE and abs(y) <= LIM.MAX_COORDINATE):
+            raise InvalidInputError(field, s.tolist(), f"a position with |x|, |y| <= {LIM.MAX_COORDINATE:g} m "
+                                    "(the valid range, docs/choices.md \"Limits\")")
+        if not math.hypot(vx, vy) <= LIM.MAX_SPEED:
+            raise InvalidInputError(field, s.tolist(), f"a speed <= {LIM.MAX_SPEED:g} m/s "
+                                    "(the valid range, docs/choices.md \"Limits\")")
+        return s
 
     @staticmethod
     def control(control: object, field: str = "control") -> np.ndarray:
@@ -97,8 +109,13 @@ class PointMass:
         return np.concatenate([p[0], v[0]])
 
     def to_dict(self) -> dict:
+        """``{"radius", "a_max", "dt", "v_max"}`` (``v_max`` None without a cap); see :meth:`from_dict`."""
         return {"radius": self.radius, "a_max": self.a_max, "dt": self.dt, "v_max": self.v_max}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "PointMass":
-        return cls(d["radius"], d["a_max"], d["dt"], d.get("v_max"))
+    def from_dict(cls, d: object) -> "PointMass":
+        """Inverse of :meth:`to_dict`: exactly those four keys (raises :class:`InvalidInputError`)."""
+        keys = {"radius", "a_max", "dt", "v_max"}
+        if not isinstance(d, dict) or set(d) != keys:
+            raise InvalidInputError("robot", d, "a dict with exactly the keys " + ", ".join(sorted(keys)))
+        return cls(d["radius"], d["a_max"], d["dt"], d["v_max"])

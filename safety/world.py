@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import _validate as V
+from . import limits as LIM
 from .errors import InvalidInputError
 
 __all__ = [
@@ -48,14 +49,45 @@ class Workspace:
 
     def __post_init__(self) -> None:
         for name in ("xmin", "ymin", "xmax", "ymax"):
-            object.__setattr__(self, name, V.real(f"workspace.{name}", getattr(self, name)))
+            object.__setattr__(self, name, V.real(f"workspace.{name}", getattr(self, name), maximum=LIM.MAX_COORDINATE))
         if not self.xmax > self.xmin:
             raise InvalidInputError("workspace.xmax", self.xmax, f"> workspace.xmin = {self.xmin}")
         if not self.ymax > self.ymin:
             raise InvalidInputError("workspace.ymax", self.ymax, f"> workspace.ymin = {self.ymin}")
 
     def to_dict(self) -> dict:
+        """``{"xmin", "ymin", "xmax", "ymax"}`` in metres."""
         return {"xmin": self.xmin, "ymin": self.ymin, "xmax": self.xmax, "ymax": self.ymax}
+
+    @classmethod
+    def from_dict(cls, d: object) -> "Workspace":
+        """Inverse of :meth:`to_dict` (exactly those keys)."""
+        _keys("world.workspace", d, {"xmin", "ymin", "xmax", "ymax"})
+        return cls(d["xmin"], d["ymin"], d["xmax"], d["ymax"])  # type: ignore[index]
+
+
+def _keys(field: str, d: object, keys: set[str]) -> None:
+    """``d`` is a dict with exactly ``keys`` (a serialised record is read strictly)."""
+    if not isinstance(d, dict) or set(d) != keys:
+        got = sorted(map(str, d)) if isinstance(d, dict) else d
+        raise InvalidInputError(field, got, "a dict with exactly the keys " + ", ".join(sorted(keys)))
+
+
+def _radius(value: object) -> float:
+    return V.real("prediction.radius", value, positive=True, maximum=LIM.MAX_RADIUS)
+
+
+def _velocity(field: str, value: object) -> np.ndarray:
+    v = V.array(field, value, (2,))
+    if not math.hypot(v[0], v[1]) <= LIM.MAX_SPEED:
+        raise InvalidInputError(field, v.tolist(), f"a velocity of speed <= {LIM.MAX_SPEED:g} m/s "
+                                "(the valid range, docs/choices.md \"Limits\")")
+    return v
+
+
+def _shift(dt: object) -> float:
+    """The argument of ``shifted``: a time ``0 <= dt <= MAX_TIME`` (one rule for every kind)."""
+    return V.real("shifted(dt)", dt, nonnegative=True, maximum=LIM.MAX_TIME)
 
 
 def _point_segment_distances(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -125,7 +157,12 @@ class Prediction(ABC):
         shifted to ``t0`` bounds. Default: :attr:`speed_bound`."""
         return self.speed_bound
 
+    def speed_bounds_from(self, ts: np.ndarray) -> np.ndarray:
+        """:meth:`speed_bound_from` at each of ``ts`` (shape (n,)); vectorised by the sampled kind."""
+        return np.array([self.speed_bound_from(float(t)) for t in np.asarray(ts, float)], dtype=float)
+
     def position(self, t: float) -> np.ndarray:
+        """The centre ``b(t)`` at one time ``t >= 0``, shape (2,)."""
         return self.positions(np.array([float(t)]))[0]
 
     def breakpoints(self, t_a: float, t_b: float) -> np.ndarray | None:
@@ -136,16 +173,25 @@ class Prediction(ABC):
 
 @dataclass(frozen=True, eq=False)
 class LinearPrediction(Prediction):
-    """Constant linear motion ``b(t) = position + velocity * t``; ``w = |velocity|``."""
+    """Constant linear motion ``b(t) = position + velocity * t``; ``w = |velocity|``.
+
+    ``position`` [m] at the model's time origin (stored as :attr:`position0`; :meth:`position`
+    evaluates ``b(t)``), ``velocity`` [m/s], ``radius`` [m].
+    """
 
     position0: np.ndarray
     velocity: np.ndarray
     radius: float
 
     def __init__(self, position: object, velocity: object, radius: float):
-        object.__setattr__(self, "position0", V.array("prediction.position", position, (2,)))
-        object.__setattr__(self, "velocity", V.array("prediction.velocity", velocity, (2,)))
-        object.__setattr__(self, "radius", V.real("prediction.radius", radius, positive=True))
+        object.__setattr__(self, "position0", V.array("prediction.position", position, (2,), maximum=LIM.MAX_COORDINATE))
+        object.__setattr__(self, "velocity", _velocity("prediction.velocity", velocity))
+        object.__setattr__(self, "radius", _radius(radius))
+
+    @property
+    def start(self) -> np.ndarray:
+        """``b(0)``, the ``position`` argument (an alias of :attr:`position0`)."""
+        return self.position0
 
     @property
     def speed_bound(self) -> float:
@@ -166,7 +212,7 @@ class LinearPrediction(Prediction):
         return (e, e, np.zeros((0, 2)), np.zeros((0, 2)), 0.0, self.position0, self.velocity)
 
     def shifted(self, dt: float) -> "LinearPrediction":
-        return LinearPrediction(self.position0 + dt * self.velocity, self.velocity, self.radius)
+        return LinearPrediction(self.position0 + _shift(dt) * self.velocity, self.velocity, self.radius)
 
     def to_dict(self) -> dict:
         return {"kind": "linear", "position": self.position0.tolist(), "velocity": self.velocity.tolist(),
@@ -191,8 +237,10 @@ class SampledPrediction(Prediction):
     tail_velocity: np.ndarray
 
     def __init__(self, times: object, positions: object, radius: float, tail_velocity: object | None = None):
-        t = V.array("prediction.times", times, (None,))
-        p = V.array("prediction.positions", positions, (None, 2))
+        if hasattr(times, "__len__") and len(times) > LIM.MAX_SAMPLES:  # type: ignore[arg-type]
+            raise InvalidInputError("prediction.times", f"{len(times)} samples", f"at most {LIM.MAX_SAMPLES} samples")  # type: ignore[arg-type]
+        t = V.array("prediction.times", times, (None,), maximum=LIM.MAX_TIME)
+        p = V.array("prediction.positions", positions, (None, 2), maximum=LIM.MAX_COORDINATE)
         if p.shape[0] != t.shape[0]:
             raise InvalidInputError("prediction.positions", p.shape, f"one row per time ({t.shape[0]} rows)")
         if t[0] != 0.0:
@@ -203,16 +251,20 @@ class SampledPrediction(Prediction):
         if tail_velocity is None:
             if t.shape[0] < 2:
                 raise InvalidInputError("prediction.tail_velocity", None, "given when there is a single sample")
-            tv = (p[-1] - p[-2]) / (t[-1] - t[-2])
-            tv.setflags(write=False)
+            tv = _velocity("prediction.tail_velocity (the last segment's velocity)", (p[-1] - p[-2]) / (t[-1] - t[-2]))
         else:
-            tv = V.array("prediction.tail_velocity", tail_velocity, (2,))
+            tv = _velocity("prediction.tail_velocity", tail_velocity)
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "samples", p)
-        object.__setattr__(self, "radius", V.real("prediction.radius", radius, positive=True))
+        object.__setattr__(self, "radius", _radius(radius))
         object.__setattr__(self, "tail_velocity", tv)
         seg = np.diff(p, axis=0)
         speeds = np.hypot(seg[:, 0], seg[:, 1]) / np.diff(t) if t.shape[0] > 1 else np.zeros(0)
+        if speeds.size and not speeds.max() <= LIM.MAX_SPEED:
+            i = int(np.argmax(speeds))
+            raise InvalidInputError("prediction.positions", p[i: i + 2].tolist(),
+                                    f"samples whose segment speeds are <= {LIM.MAX_SPEED:g} m/s (segment {i} "
+                                    f"moves at {speeds[i]:.6g} m/s; the valid range, docs/choices.md \"Limits\")")
         w = max([float(math.hypot(tv[0], tv[1]))] + speeds.tolist())
         object.__setattr__(self, "_w", w)
 
@@ -230,6 +282,17 @@ class SampledPrediction(Prediction):
         suffix, tail = got
         i = int(np.searchsorted(t[1:], t0, side="right"))   # the first segment ending after t0
         return max(tail, float(suffix[i])) if i < suffix.shape[0] else tail
+
+    def speed_bounds_from(self, ts: np.ndarray) -> np.ndarray:
+        ts = np.asarray(ts, float)
+        self.speed_bound_from(float(self.times[-1]))       # builds the suffix maxima once
+        got = self.__dict__.get("_ahead")
+        if got is None:                                     # fewer than two samples: one speed
+            return np.full(ts.shape[0], self.speed_bound)
+        suffix, tail = got
+        i = np.searchsorted(self.times[1:], ts, side="right")
+        ahead = np.where(i < suffix.shape[0], suffix[np.minimum(i, suffix.shape[0] - 1)], tail)
+        return np.where(ts < self.times[1], self.speed_bound, np.maximum(ahead, tail))
 
     @property
     def horizon(self) -> float:
@@ -285,10 +348,15 @@ class SampledPrediction(Prediction):
         return (t[:-1], t[1:], p[:-1], p[1:], float(t[-1]), p[-1], self.tail_velocity)
 
     def shifted(self, dt: float) -> "SampledPrediction":
-        dt = V.real("dt", dt, nonnegative=True)
+        dt = _shift(dt)
         keep = self.times > dt
         times = np.concatenate([[0.0], self.times[keep] - dt])
         pos = np.concatenate([self.positions(np.array([dt])), self.samples[keep]])
+        if times.shape[0] > 1 and not np.all(np.diff(times) > 0.0):
+            # knots closer than the rounding of ``t - dt`` collapse: keep the first of each run, so that
+            # times stay strictly increasing (the motion moves by at most w * ulp(t), far below the margin)
+            live = np.concatenate([[True], np.diff(times) > 0.0])
+            times, pos = times[live], pos[live]
         return SampledPrediction._trusted(times, pos, self.radius, self.tail_velocity)
 
     @classmethod
@@ -333,17 +401,19 @@ class PeriodicPrediction(Prediction):
     phase: float = 0.0
 
     def __init__(self, vertices: object, speed: float, radius: float, phase: float = 0.0):
-        v = V.array("prediction.vertices", vertices, (None, 2))
+        if hasattr(vertices, "__len__") and len(vertices) > LIM.MAX_SAMPLES:  # type: ignore[arg-type]
+            raise InvalidInputError("prediction.vertices", f"{len(vertices)} vertices", f"at most {LIM.MAX_SAMPLES} vertices")  # type: ignore[arg-type]
+        v = V.array("prediction.vertices", vertices, (None, 2), maximum=LIM.MAX_COORDINATE)
         if v.shape[0] < 2:
-            raise InvalidInputError("prediction.vertices", v.tolist(), "at least 2 vertices")
+            raise InvalidInputError("prediction.vertices", v.tolist(), "a list of at least 2 vertices")
         closed = np.vstack([v, v[:1]])
         seg = np.hypot(*np.diff(closed, axis=0).T)
         length = float(seg.sum())
         if not length > 0.0:
             raise InvalidInputError("prediction.vertices", v.tolist(), "a path of positive length")
         object.__setattr__(self, "vertices", v)
-        object.__setattr__(self, "speed", V.real("prediction.speed", speed, nonnegative=True))
-        object.__setattr__(self, "radius", V.real("prediction.radius", radius, positive=True))
+        object.__setattr__(self, "speed", V.real("prediction.speed", speed, nonnegative=True, maximum=LIM.MAX_SPEED))
+        object.__setattr__(self, "radius", _radius(radius))
         object.__setattr__(self, "phase", V.real("prediction.phase", phase) % length)
         cum = np.concatenate([[0.0], np.cumsum(seg)])
         cum.setflags(write=False)
@@ -405,14 +475,12 @@ class PeriodicPrediction(Prediction):
         return got
 
     def shifted(self, dt: float) -> "PeriodicPrediction":
-        dt = V.real("dt", dt)
+        dt = _shift(dt)
         # the same validated path (shared read-only arrays); only the phase moves - exactly the
         # value ``PeriodicPrediction(vertices, speed, radius, phase + speed dt)`` would store
         new = object.__new__(PeriodicPrediction)
         new.__dict__.update(self.__dict__)
         phase = self.phase + self.speed * dt
-        if not math.isfinite(phase):
-            raise InvalidInputError("dt", dt, "a time for which the phase stays finite")
         object.__setattr__(new, "phase", float(phase) % self.length)
         return new
 
@@ -421,16 +489,31 @@ class PeriodicPrediction(Prediction):
                 "radius": self.radius, "phase": self.phase}
 
 
-def prediction_from_dict(d: dict) -> Prediction:
-    """Inverse of ``Prediction.to_dict`` for the three built-in kinds."""
+#: The prediction kinds a serialised world, a certificate and the independent checker know, by
+#: their ``kind`` key, with the exact keys of each record. A user-defined :class:`Prediction` works
+#: with the checker and the filter, but cannot be serialised or certified (it is refused up front).
+BUILTIN_KINDS = {"linear": {"kind", "position", "velocity", "radius"},
+                 "sampled": {"kind", "times", "positions", "radius", "tail_velocity"},
+                 "periodic": {"kind", "vertices", "speed", "radius", "phase"}}
+
+
+def prediction_from_dict(d: object) -> Prediction:
+    """Inverse of ``Prediction.to_dict`` for the three built-in kinds (exactly their keys)."""
     kind = d.get("kind") if isinstance(d, dict) else None
+    if not isinstance(kind, str) or kind not in BUILTIN_KINDS:
+        raise InvalidInputError("prediction.kind", kind, "one of 'linear', 'sampled', 'periodic'")
+    _keys(f"prediction ({kind})", d, BUILTIN_KINDS[kind])
+    assert isinstance(d, dict)
     if kind == "linear":
         return LinearPrediction(d["position"], d["velocity"], d["radius"])
     if kind == "sampled":
         return SampledPrediction(d["times"], d["positions"], d["radius"], d["tail_velocity"])
-    if kind == "periodic":
-        return PeriodicPrediction(d["vertices"], d["speed"], d["radius"], d["phase"])
-    raise InvalidInputError("prediction.kind", kind, "one of 'linear', 'sampled', 'periodic'")
+    return PeriodicPrediction(d["vertices"], d["speed"], d["radius"], d["phase"])
+
+
+def is_builtin(o: object) -> bool:
+    """``o`` is exactly one of the built-in prediction kinds (not a subclass, which may redefine it)."""
+    return type(o) in (LinearPrediction, SampledPrediction, PeriodicPrediction)
 
 
 @dataclass(frozen=True, eq=False)
@@ -447,6 +530,8 @@ class WorldModel:
             obs = tuple(obstacles)  # type: ignore[arg-type]
         except TypeError:
             raise InvalidInputError("world.obstacles", obstacles, "an iterable of Prediction objects") from None
+        if len(obs) > LIM.MAX_OBSTACLES:
+            raise InvalidInputError("world.obstacles", f"{len(obs)} obstacles", f"at most {LIM.MAX_OBSTACLES} obstacles")
         for i, o in enumerate(obs):
             if not isinstance(o, Prediction):
                 raise InvalidInputError(f"world.obstacles[{i}]", o, "a Prediction (e.g. LinearPrediction)")
@@ -473,17 +558,33 @@ class WorldModel:
         return np.stack([o.positions(t) for o in self.obstacles])
 
     def shifted(self, dt: float) -> "WorldModel":
-        """The same predicted motion seen from ``t0 + dt`` (a time-consistent next model)."""
+        """The same predicted motion seen from ``t0 + dt`` (a time-consistent next model);
+        ``0 <= dt <= MAX_TIME``."""
+        dt = _shift(dt)
         return WorldModel([o.shifted(dt) for o in self.obstacles], self.workspace)
 
     def to_dict(self) -> dict:
+        """``{"obstacles": [prediction records], "workspace": record or None}`` (JSON-ready)."""
         return {"obstacles": [o.to_dict() for o in self.obstacles],
                 "workspace": None if self.workspace is None else self.workspace.to_dict()}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "WorldModel":
-        ws = d.get("workspace")
-        return cls([prediction_from_dict(o) for o in d["obstacles"]], None if ws is None else Workspace(**ws))
+    def from_dict(cls, d: object) -> "WorldModel":
+        """Inverse of :meth:`to_dict`, read strictly (raises :class:`InvalidInputError` naming the field)."""
+        _keys("world", d, {"obstacles", "workspace"})
+        assert isinstance(d, dict)
+        obs, ws = d["obstacles"], d["workspace"]
+        if not isinstance(obs, list):
+            raise InvalidInputError("world.obstacles", obs, "a list of prediction records")
+        if len(obs) > LIM.MAX_OBSTACLES:
+            raise InvalidInputError("world.obstacles", f"{len(obs)} obstacles", f"at most {LIM.MAX_OBSTACLES} obstacles")
+        preds = []
+        for i, o in enumerate(obs):
+            try:
+                preds.append(prediction_from_dict(o))
+            except InvalidInputError as e:
+                raise InvalidInputError(f"world.obstacles[{i}]", e.value, f"a valid prediction record ({e})") from None
+        return cls(preds, None if ws is None else Workspace.from_dict(ws))
 
     def digest(self) -> str:
         """SHA-256 of a canonical binary form of :meth:`to_dict` (keys sorted, every number as
