@@ -6,6 +6,15 @@
 * ``THEOREMS.md``: the statements, their proofs and the test exercising each.
 """
 
+try:
+    from safety.checker import ICSChecker as _ICSChecker  # noqa: F401  (ics-safety's own core)
+except ImportError as _e:  # pragma: no cover - depends on the environment
+    import safety as _s
+    raise ImportError(f"the package 'safety' found at {getattr(_s, '__file__', '?')} is not ics-safety's core "
+                      "(the unrelated PyPI package 'safety' uses the same name): install ics-safety in its own "
+                      "virtual environment (README, 'a note on package names')") from _e
+
+
 from .certificates import CertificateRejected, check_certificate
 from .reference import ReferenceChecker
 

@@ -1,9 +1,21 @@
 """safety: a verified Inevitable-Collision-State checker and Safe Control Kernel.
 
 Built from explicit braking-maneuver sets (Martinez-Gomez & Fraichard 2009,
-§II.C; SPEC.md §3-8), sound over continuous time and to infinity.
+§II.C; docs/contract.md §3-8), sound over continuous time and to infinity.
+
+The distribution is ``ics-safety``; it installs this package as ``safety``, a name the unrelated
+PyPI package ``safety`` also uses (installing both replaces one with the other): keep this library
+in its own virtual environment (README, "a note on package names").
 """
 
+from importlib import metadata as _metadata
+
+try:
+    __version__ = _metadata.version("ics-safety")
+except _metadata.PackageNotFoundError:   # pragma: no cover - run from a source tree without install
+    __version__ = "0.1.0"
+
+from . import limits
 from .certify import Certificate, Refusal, certify
 from .checker import DEFAULT_MARGIN, DEFAULT_SUBSTEPS, ICSChecker, Verdict
 from .errors import InvalidInputError, SafetyError
@@ -14,7 +26,7 @@ from .world import (LinearPrediction, PeriodicPrediction, Prediction, SampledPre
                     prediction_from_dict)
 
 __all__ = [
-    "PointMass", "Workspace", "Prediction", "LinearPrediction", "SampledPrediction", "PeriodicPrediction",
+    "__version__", "limits", "PointMass", "Workspace", "Prediction", "LinearPrediction", "SampledPrediction", "PeriodicPrediction",
     "WorldModel", "prediction_from_dict", "BrakingManeuvers", "ManeuverPlan", "ICSChecker", "Verdict",
     "DEFAULT_MARGIN", "DEFAULT_SUBSTEPS", "certify", "Certificate", "Refusal", "SafetyFilter", "FilterResult", "SafetyError", "InvalidInputError",
 ]

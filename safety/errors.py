@@ -20,6 +20,8 @@ class InvalidInputError(SafetyError, ValueError):
         self.field = field
         self.value = value
         self.expected = expected
+        if type(value).__module__ == "numpy" and hasattr(value, "item") and getattr(value, "ndim", 1) == 0:
+            value = value.item()         # show 1.0, not np.float64(1.0)
         shown = repr(value)
         if len(shown) > 200:
             shown = shown[:200] + "..."

@@ -28,6 +28,9 @@ closest admissible control it finds, with its certificate:
    control whose first predicted collision comes latest - with ``certificate =
    None`` and a reason saying so. A certificate returned is always one that
    :func:`proofs.check_certificate` accepts.
+5. **Above the speed cap** by more than one period of braking (``|v| - a_max dt > v_max``):
+   every next speed exceeds ``v_max``, so no control can be certified although the state may be
+   outside ICS_E; the brake control is returned with ``certificate = None`` and that reason.
 """
 
 from __future__ import annotations
@@ -49,7 +52,8 @@ __all__ = ["SafetyFilter", "FilterResult"]
 
 @dataclass(frozen=True)
 class FilterResult:
-    """``control`` to apply; ``certificate`` (None only when the state is in ICS_E);
+    """``control`` to apply; ``certificate`` (None only when the state is in ICS_E or too fast to
+    certify any control, see :class:`SafetyFilter`);
     ``modified``: the nominal was replaced; ``reason`` in words; ``nominal``: why the nominal was
     refused (None when it was admissible)."""
 
@@ -122,6 +126,9 @@ class SafetyFilter:
 
     # -- public -----------------------------------------------------------
     def filter(self, state: object, u_nominal: object, world: WorldModel) -> FilterResult:
+        """The nominal control ``u_nominal`` [m/s^2] when it is admissible at ``state`` under ``world``
+        (with its certificate), else the nearest certified control found (module docstring, steps
+        1-5). Raises :class:`InvalidInputError` for a malformed state, control or world."""
         robot, checker = self.robot, self.checker
         s = robot.state(state)
         u_nom = robot.control(u_nominal, "u_nominal")
@@ -131,6 +138,12 @@ class SafetyFilter:
         if first.ok:
             return FilterResult(u_nom.copy(), first, False, "nominal control is admissible")
         refusal: Refusal = first  # type: ignore[assignment]
+        speed = float(np.hypot(s[2], s[3]))
+        if robot.v_max is not None and not robot.speed_ok(max(0.0, speed - robot.a_max * robot.dt)):
+            u = checker.maneuvers.brake_control(robot, s[2:])
+            return FilterResult(u, None, True, f"speed {speed:.6g} m/s is above v_max = {robot.v_max:g} by more than "
+                                f"one period of braking (a_max dt = {robot.a_max * robot.dt:.6g} m/s): every next "
+                                "speed exceeds the cap, so no control can be certified; braking", refusal)
         target = u_nom if robot.control_ok(u_nom) else u_nom * (robot.a_max / float(np.hypot(*u_nom)))
         # 1. the guarantee: the first control of the current witness (kernel theorem, T6)
         here = checker.check(s, world)

@@ -20,7 +20,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import strategies as st
+try:
+    from hypothesis import strategies as st
+except ModuleNotFoundError as _e:   # pragma: no cover - depends on the environment
+    raise ModuleNotFoundError("safety.strategies needs Hypothesis: pip install 'ics-safety[strategies]' "
+                              "(or pip install hypothesis)") from _e
 
 from . import _validate as V
 from .checker import ICSChecker

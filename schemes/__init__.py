@@ -1,6 +1,15 @@
 """Collision-avoidance schemes behind one interface (SPEC §7, paper §II):
 ``scheme.decide(state, goal, world) -> Decision``."""
 
+try:
+    from safety.checker import ICSChecker as _ICSChecker  # noqa: F401  (ics-safety's own core)
+except ImportError as _e:  # pragma: no cover - depends on the environment
+    import safety as _s
+    raise ImportError(f"the package 'safety' found at {getattr(_s, '__file__', '?')} is not ics-safety's core "
+                      "(the unrelated PyPI package 'safety' uses the same name): install ics-safety in its own "
+                      "virtual environment (README, 'a note on package names')") from _e
+
+
 from .base import Decision, Scheme, candidate_controls, objective, preferred_velocity
 from .ics_avoid import ICSAvoid
 from .nlvo import NLVO

@@ -90,3 +90,75 @@ def test_the_compiled_rest_snap_screen_decides_as_zoh_step(parts, dt):
     nvx, nvy = vx + dx, vy + dy            # any v', also one nearly cancelling v
     want = bool(np.hypot(nvx, nvy) <= 1e-12 * (np.hypot(vx, vy) + np.hypot(ux, uy) * dt))
     assert snaps(vx, vy, ux, uy, nvx, nvy, dt) == want
+
+
+@settings(max_examples=200)
+@given(sst.robots(), sst.worlds(max_speed=8.0), st.data())
+def test_certify_accepts_the_witness_first_control(robot, world, data):
+    """The first control of a state's witness is admissible (T6), so certify must issue a certificate
+    for it without any hint - and the independent checker must accept it. Found by a newcomer:
+    certificates carried only global obstacle speed bounds while the next-state check bounds speeds
+    from dt on, so about 1 state in 100 was refused ("transition_collides")."""
+    from proofs import check_certificate
+    checker = S.ICSChecker(robot)
+    s = data.draw(sst.states(robot, world))
+    v = checker.check(s, world)
+    if v.is_ics:
+        return
+    plan = checker.maneuvers.plan(robot, s)
+    i = checker.maneuvers.index(v.witness)
+    u = plan.controls[0, i] if plan.n_periods[i] else np.zeros(2)
+    cert = S.certify(checker, s, u, world)
+    assert cert.ok, (cert.reason, cert.message)
+    check_certificate(cert, world, robot)
+
+
+def _boundary_states(robot, world, base, direction, n=40):
+    """States ``base + x direction`` bisected to the ICS_E boundary (x in [0, 1], base safe, base +
+    direction in ICS_E): the last safe and the first ICS_E point, ~1e-16 apart."""
+    checker = S.ICSChecker(robot)
+    lo, hi = 0.0, 1.0
+    for _ in range(n):
+        mid = 0.5 * (lo + hi)
+        if checker.check(base + mid * direction, world).is_ics:
+            hi = mid
+        else:
+            lo = mid
+    return base + lo * direction
+
+
+#: A bound on how much re-basing the predictions (``world.shifted(dt)``) can lower a clearance bound
+#: through rounding, anywhere in the valid range (``safety.limits``: < 1e-7 m); T6 (re-based form).
+REBASE_ROUNDING = 1e-7
+
+
+@settings(max_examples=80)
+@given(sst.robots(v_max=(3.0, 8.0), allow_no_cap=False), sst.worlds(max_speed=6.0), st.data())
+def test_kernel_theorem_at_bisected_boundary_states(robot, world, data):
+    """T6 at states within ~1e-16 m of the margin (a newcomer found the re-based form failing there):
+    - exact form: at the last safe state, the witness's first control is admissible with the next
+      state checked at model time dt (``at_period=1``, the form ICS-AVOID and the filter use);
+    - re-based form: with ``world.shifted(dt)`` the next state is outside ICS_E whenever the witness
+      clears the margin by more than the re-basing rounding (at the boundary itself it may not: the
+      checker is then conservative, never optimistic)."""
+    checker = S.ICSChecker(robot)
+    drawn = data.draw(sst.states(robot, world))
+    base = np.array([drawn[0], drawn[1], 0.0, 0.0])      # at rest, then faster along one heading
+    if checker.check(base, world).is_ics:
+        return
+    ang = data.draw(st.floats(0.0, 2 * np.pi))
+    direction = np.array([0.0, 0.0, np.cos(ang), np.sin(ang)]) * robot.v_max   # T6 needs |v| <= v_max
+    if not checker.check(base + direction, world).is_ics:
+        return
+    s = _boundary_states(robot, world, base, direction)
+    v = checker.check(s, world)
+    assert not v.is_ics
+    plan = checker.maneuvers.plan(robot, s)
+    i = checker.maneuvers.index(v.witness)
+    u = plan.controls[0, i] if plan.n_periods[i] else np.zeros(2)
+    got = checker.first_admissible(s, u[None, :], world)
+    assert got is not None and got[0] == 0, "the witness's first control is admissible (exact form of T6)"
+    s1 = robot.step(s, u)
+    assert not checker.check(s1, world, at_period=1).is_ics
+    if v.clearance > checker.margin + REBASE_ROUNDING:
+        assert not checker.check(s1, world.shifted(robot.dt)).is_ics
