@@ -703,10 +703,12 @@ class ICSChecker:
         if P:
             u = plan.controls[:, idx]                         # (P, C, 2)
             p, v = st[:-1, :, :2], st[:-1, :, 2:]
-            with np.errstate(divide="ignore", invalid="ignore"):
+            # a vertex time -v/u may overflow (u subnormal) and then make inf * 0: such times are
+            # outside (0, dt) and masked out, so the warnings say nothing
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 tv = np.where(u != 0.0, -v / np.where(u != 0.0, u, 1.0), -1.0)
-            inside = (tv > 0.0) & (tv < dt)
-            x = np.where(inside, p + v * tv + 0.5 * u * tv * tv, p)
+                inside = (tv > 0.0) & (tv < dt)
+                x = np.where(inside, p + v * tv + 0.5 * u * tv * tv, p)
             lo = np.minimum(lo, x.min(axis=0))
             hi = np.maximum(hi, x.max(axis=0))
         return np.minimum.reduce([lo[:, 0] - r - ws.xmin, lo[:, 1] - r - ws.ymin,
