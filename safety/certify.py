@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .checker import ICSChecker
+from .checker import ICSChecker, _speeds_from
 from . import _validate as V
 from . import limits as LIM
 from .errors import InvalidInputError
@@ -305,10 +305,14 @@ def build_certificate(checker: ICSChecker, s: np.ndarray, u: np.ndarray, witness
     lspeed = np.maximum(speed[:-1], speed[1:])
     obs = world.obstacles
     N = len(obs)
-    # each obstacle's speed bound on each interval: its bound from the interval's start on (never
-    # above what the engine used: the global bound for the transition, from dt on for the witness)
-    starts_t = times[:-1]
-    w = np.stack([o.speed_bounds_from(starts_t) for o in obs]) if N else np.zeros((0, len(starts_t)))
+    # each obstacle's speed bound on each interval, exactly the engine's: the bound from t = 0 on for
+    # the transition's intervals, from dt on for the witness's (the model's cached speed bounds; each
+    # bounds the speed on every later interval)
+    w = np.empty((N, len(times) - 1))
+    first = min(m, w.shape[1]) if not resting else 0
+    w[:, :first] = frame.w[:, None]
+    if w.shape[1] > first:
+        w[:, first:] = _speeds_from(world, dt)[:, None]
     clearance = np.inf
     if N:
         B = frame.obs_pos

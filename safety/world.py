@@ -157,10 +157,6 @@ class Prediction(ABC):
         shifted to ``t0`` bounds. Default: :attr:`speed_bound`."""
         return self.speed_bound
 
-    def speed_bounds_from(self, ts: np.ndarray) -> np.ndarray:
-        """:meth:`speed_bound_from` at each of ``ts`` (shape (n,)); vectorised by the sampled kind."""
-        return np.array([self.speed_bound_from(float(t)) for t in np.asarray(ts, float)], dtype=float)
-
     def position(self, t: float) -> np.ndarray:
         """The centre ``b(t)`` at one time ``t >= 0``, shape (2,)."""
         return self.positions(np.array([float(t)]))[0]
@@ -282,17 +278,6 @@ class SampledPrediction(Prediction):
         suffix, tail = got
         i = int(np.searchsorted(t[1:], t0, side="right"))   # the first segment ending after t0
         return max(tail, float(suffix[i])) if i < suffix.shape[0] else tail
-
-    def speed_bounds_from(self, ts: np.ndarray) -> np.ndarray:
-        ts = np.asarray(ts, float)
-        self.speed_bound_from(float(self.times[-1]))       # builds the suffix maxima once
-        got = self.__dict__.get("_ahead")
-        if got is None:                                     # fewer than two samples: one speed
-            return np.full(ts.shape[0], self.speed_bound)
-        suffix, tail = got
-        i = np.searchsorted(self.times[1:], ts, side="right")
-        ahead = np.where(i < suffix.shape[0], suffix[np.minimum(i, suffix.shape[0] - 1)], tail)
-        return np.where(ts < self.times[1], self.speed_bound, np.maximum(ahead, tail))
 
     @property
     def horizon(self) -> float:
