@@ -91,6 +91,8 @@ def _seq(name: str, x: object, n: int) -> list:
     if isinstance(x, np.ndarray):
         if x.ndim == 0 or x.dtype.kind not in "iuf":
             _reject(f"{name} is not a sequence of {n} real numbers (an array of dtype {x.dtype}, {x.ndim}-d)")
+        if x.shape[0] != n:                 # sizes before any work
+            _reject(f"{name} has {x.shape[0]} entries, {n} required")
         x = list(x)
     if not isinstance(x, (list, tuple)):
         _reject(f"{name} is a {type(x).__name__}, not a sequence")
