@@ -1,4 +1,9 @@
-"""Plots of a sweep (matplotlib is imported here only; the core never imports it)."""
+"""Plots of a sweep (matplotlib is imported here only; the core never imports it).
+
+Plots are made from the records of one sweep; :func:`plot_all` first removes the plots of an
+earlier sweep in the same folder, so none is left describing other results. matplotlib is an
+optional dependency: ``pip install 'ics-safety[plots]'``; :func:`available` says if it is there.
+"""
 
 from __future__ import annotations
 
@@ -12,7 +17,30 @@ from safety import ICSChecker
 from .report import PAPER, _group, _tf, _tf_text
 from .scenario import Scenario, world_model
 
-__all__ = ["plot_all"]
+__all__ = ["plot_all", "available", "remove_plots", "PLOT_FILES"]
+
+#: Every file :func:`plot_all` can make.
+PLOT_FILES = ("workspace.png", "ics_slice.png", "trajectory.png", "collisions_vs_tf.png")
+
+
+def available() -> bool:
+    """Whether matplotlib can be imported (it is the ``plots`` extra, not a core dependency)."""
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def remove_plots(out: Path) -> list[Path]:
+    """Remove the plots of an earlier sweep from ``out``; the paths removed."""
+    gone = []
+    for name in PLOT_FILES:
+        q = out / name
+        if q.is_file() or q.is_symlink():
+            q.unlink()
+            gone.append(q)
+    return gone
 
 
 def _plt():
@@ -135,7 +163,10 @@ def collisions_vs_tf(records: list[dict], path: Path) -> None:
 
 def plot_all(records: list[dict], scenario: Scenario, traj_record: dict | None, out: Path,
              slice_tf: float) -> list[Path]:
+    """Every plot of the sweep ``records`` into ``out`` (the paths made); a plot that cannot be made
+    (no trajectory recorded) is absent, never an earlier sweep's."""
     out.mkdir(parents=True, exist_ok=True)
+    remove_plots(out)
     made = []
     workspace(scenario, out / "workspace.png")
     made.append(out / "workspace.png")

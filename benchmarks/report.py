@@ -1,7 +1,7 @@
 """Report of a benchmark sweep: Table I layout beside the paper's numbers, then the extended figures.
 
 Works from the records alone (``results.json``), so a report can be re-made
-without re-running anything (STYLE §10).
+without re-running anything (docs/contract.md §9).
 """
 
 from __future__ import annotations

@@ -1,10 +1,12 @@
-"""Benchmark runner: the grid of (scheme, t_F, seed) runs, resumable, results as data (SPEC §9, §11).
+"""Benchmark runner: the grid of (scheme, t_F, seed) runs, resumable, results as data
+(docs/contract.md §9, §11).
 
 Each finished run is written atomically to ``OUT/runs/<scheme>_tf<t_F>_seed<seed>.json``;
 an interrupted sweep started again skips the runs already there (nothing lost
 or duplicated). ``results.json`` and ``results.csv`` are then rebuilt from the
 run files. A run depends only on (scheme, t_F, seed, config), never on the
-number of workers.
+number of workers. The one run whose trajectory is plotted keeps it in its file;
+if that run was made earlier without it, it is run again, recording.
 """
 
 from __future__ import annotations
@@ -14,8 +16,8 @@ import io
 import json
 import math
 import os
+import secrets
 import sys
-import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -59,11 +61,26 @@ def make_scheme(name: str, config: BenchmarkConfig, t_f: float):
 
 
 def write_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (temporary file in the same folder, then rename)."""
+    """Write ``text`` (UTF-8) to ``path`` atomically: a temporary file in the same folder, fsync, then
+    ``os.replace``; readers see the old file or the new one, never a part.
+
+    The file gets the mode of any new file, ``0o666`` less the umask (``0o644`` under the usual
+    ``022``): the temporary file is created with that mode and the kernel applies the umask, so the
+    umask is never read (reading it means setting it, a race with other threads).
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name, suffix=".tmp")
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_BINARY", 0)
+    for _ in range(100):
+        tmp = path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp"
+        try:
+            fd = os.open(tmp, flags, 0o666)
+            break
+        except FileExistsError:   # pragma: no cover - 48 random bits
+            continue
+    else:  # pragma: no cover
+        raise FileExistsError(f"no free temporary name next to {path}")
     try:
-        with os.fdopen(fd, "w") as f:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as f:
             f.write(text)
             f.flush()
             os.fsync(f.fileno())
@@ -72,6 +89,21 @@ def write_atomic(path: Path, text: str) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+    _fsync_dir(path.parent)
+
+
+def _fsync_dir(folder: Path) -> None:
+    """Make a rename in ``folder`` durable (POSIX); a no-op where folders cannot be opened."""
+    try:
+        dfd = os.open(folder, os.O_RDONLY)
+    except OSError:   # pragma: no cover - e.g. Windows
+        return
+    try:
+        os.fsync(dfd)
+    except OSError:   # pragma: no cover - some file systems refuse
+        pass
+    finally:
+        os.close(dfd)
 
 
 def _run_one(spec: RunSpec, config: BenchmarkConfig, record_trajectory: bool) -> dict:
@@ -86,10 +118,22 @@ def _run_one(spec: RunSpec, config: BenchmarkConfig, record_trajectory: bool) ->
 
 def run_grid(specs: list[RunSpec], config: BenchmarkConfig, out: Path, workers: int = 2,
              progress: bool | None = None, trajectory_of: str | None = None) -> list[dict]:
-    """Run every spec not already in ``out/runs``; return all records in ``specs`` order."""
+    """Run every spec not already in ``out/runs``; return all records in ``specs`` order.
+
+    Only the record of ``trajectory_of`` (a :attr:`RunSpec.key`) has a ``"trajectory"``; it is
+    recorded if its run file has none.
+    """
     runs = out / "runs"
     runs.mkdir(parents=True, exist_ok=True)
-    todo = [s for s in specs if not (runs / f"{s.key}.json").exists()]
+
+    def missing(s: RunSpec) -> bool:
+        f = runs / f"{s.key}.json"
+        if not f.exists():
+            return True
+        # the trajectory wanted may be of a run made earlier without one: run it again, recording
+        return s.key == trajectory_of and not json.loads(f.read_text()).get("trajectory")
+
+    todo = [s for s in dict.fromkeys(specs) if missing(s)]
     show = sys.stderr.isatty() if progress is None else progress
     t0 = time.perf_counter()
     done = len(specs) - len(todo)
@@ -120,7 +164,11 @@ def run_grid(specs: list[RunSpec], config: BenchmarkConfig, out: Path, workers: 
                 tick(s.key)
     if show:
         sys.stderr.write("\n")
-    return [json.loads((runs / f"{s.key}.json").read_text()) for s in specs]
+    records = [json.loads((runs / f"{s.key}.json").read_text()) for s in specs]
+    for s, r in zip(specs, records):
+        if s.key != trajectory_of:
+            r.pop("trajectory", None)   # kept by runs plotted in earlier sweeps; not needed here
+    return records
 
 
 def to_csv(records: list[dict]) -> str:
