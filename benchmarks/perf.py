@@ -1,7 +1,7 @@
-"""``python -m benchmarks.perf``: performance figures of SPEC §10, measured in one process.
+"""``python -m benchmarks.perf``: performance figures of docs/contract.md §10, measured in one process.
 
 * one ICS check, fast engine and reference checker side by side on the same
-  states (23 obstacles near the robot, SPEC §9 robot), with the ratio, the
+  states (23 obstacles near the robot, docs/contract.md §9 robot), with the ratio, the
   agreement of the verdicts and the share of states in ICS_E;
 * the decision time of each scheme on states taken from a real benchmark run
   (t_F = 5 s), median and p99;

@@ -1,6 +1,6 @@
-"""Scenario generator of the paper's benchmark (§IV; SPEC §9).
+"""Scenario generator of the paper's benchmark (§IV; docs/contract.md §9).
 
-A scenario is data (STYLE §10): workspace, robot, obstacles (each a closed
+A scenario is data (benchmarks as data: scenarios, results, report and plots are separate steps over files): workspace, robot, obstacles (each a closed
 uniform cubic B-spline through 10 random control points, travelled at a
 constant speed uniform in [1, 10] m/s from a random phase), the goal sequence
 and the start state. The same seed gives the same scenario to every scheme.
@@ -36,7 +36,7 @@ PATH_TOLERANCE = 0.005  # m
 
 @dataclass(frozen=True)
 class BenchmarkConfig:
-    """The benchmark's defaults (SPEC §9); every field is reported with the results."""
+    """The benchmark's defaults (docs/contract.md §9); every field is reported with the results."""
 
     size: float = 100.0
     obstacles: int = 23
@@ -145,7 +145,7 @@ def make_scenario(config: BenchmarkConfig, seed: int, n_goals: int = 200) -> Sce
 
 
 def world_model(truth: WorldModel, t_f: float) -> WorldModel:
-    """The model a scheme sees (SPEC §3.3, paper Fig. 5): the true motion on ``[0, t_F]``, then
+    """The model a scheme sees (docs/contract.md §3.3, paper Fig. 5): the true motion on ``[0, t_F]``, then
     constant linear motion with the velocity at ``t_F``; ``t_F = inf`` is full knowledge.
 
     The truth is a polyline at constant speed, so the known part is sampled exactly at its

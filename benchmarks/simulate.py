@@ -1,4 +1,4 @@
-"""Closed-loop simulator of the benchmark (SPEC §9).
+"""Closed-loop simulator of the benchmark (docs/contract.md §9).
 
 Each control period ``[t, t + dt]``: build the scheme's world model from the
 truth (:func:`benchmarks.scenario.world_model`), time ``decide``, apply the
