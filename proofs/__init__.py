@@ -1,4 +1,4 @@
-"""Proof objects and their independent checker (SPEC §8).
+"""Proof objects and their independent checker (docs/contract.md §8).
 
 * :class:`ReferenceChecker`: the slow, obviously correct meaning of an ICS verdict.
 * :func:`check_certificate`: re-derives every claim of a :class:`safety.Certificate`

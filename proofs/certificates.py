@@ -30,6 +30,7 @@ verify raises :class:`CertificateRejected` with the reason.
 from __future__ import annotations
 
 import math
+from typing import NoReturn
 
 import numpy as np
 
@@ -52,10 +53,11 @@ _BUILTIN = (LinearPrediction, SampledPrediction, PeriodicPrediction)
 
 
 class CertificateRejected(SafetyError):
-    """The certificate does not prove what it claims; the message says which claim fails."""
+    """The certificate does not prove what it claims; the message says which claim fails (a
+    :class:`safety.SafetyError`, raised by :func:`check_certificate`)."""
 
 
-def _reject(msg: str) -> None:
+def _reject(msg: str) -> NoReturn:
     raise CertificateRejected(msg)
 
 
@@ -69,7 +71,7 @@ def _num(name: str, x: object, *, unbounded: bool = False) -> float:
     if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
         _reject(f"{name} = {x!r} is not a real number")
     try:
-        v = float(x)  # type: ignore[arg-type]
+        v = float(x)
     except (TypeError, ValueError, OverflowError):
         _reject(f"{name} = {x!r} is not a real number")
     if not (math.isfinite(v) or (unbounded and v == math.inf)):
@@ -80,7 +82,7 @@ def _num(name: str, x: object, *, unbounded: bool = False) -> float:
 def _int(name: str, x: object, lo: int, hi: int) -> int:
     if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)):
         _reject(f"{name} = {x!r} is not an integer")
-    v = int(x)  # type: ignore[call-overload]
+    v = int(x)
     if not (lo <= v <= hi):
         _reject(f"{name} = {v} is outside [{lo}, {hi}]")
     return v
@@ -96,9 +98,9 @@ def _seq(name: str, x: object, n: int) -> list:
         x = list(x)
     if not isinstance(x, (list, tuple)):
         _reject(f"{name} is a {type(x).__name__}, not a sequence")
-    if len(x) != n:  # type: ignore[arg-type]
-        _reject(f"{name} has {len(x)} entries, {n} required")  # type: ignore[arg-type]
-    return list(x)  # type: ignore[arg-type]
+    if len(x) != n:
+        _reject(f"{name} has {len(x)} entries, {n} required")
+    return list(x)
 
 
 def _vec(name: str, x: object, n: int) -> list[float]:
@@ -138,7 +140,10 @@ def _same_robot(a: PointMass, b: PointMass) -> bool:
 # ---------------------------------------------------------------- the check
 def check_certificate(cert: object, world: WorldModel, robot: PointMass | None = None, *,
                       trust_certificate_robot: bool = False) -> None:
-    """Accept ``cert`` (return None) or raise :class:`CertificateRejected` with the reason.
+    """Accept ``cert`` (return None) or raise :class:`CertificateRejected` with the reason: every
+    claim of the :class:`safety.Certificate` re-derived from the robot, state, control and ``world``
+    alone by the rules of the module docstring (docs/contract.md §8), with :mod:`proofs.reference`
+    and never the fast engine.
 
     ``robot``: the robot the certificate must be for (its parameters must equal the
     certificate's exactly). Checking needs it: a certificate names its own robot, and a forger

@@ -1,4 +1,4 @@
-"""The reference ICS checker: the plain, slow meaning of every verdict (SPEC §4-5).
+"""The reference ICS checker: the plain, slow meaning of every verdict (docs/contract.md §4-5).
 
 Nothing here calls the fast engine (:mod:`safety.checker`, :mod:`safety.maneuvers`,
 the predictions' own evaluation methods): the dynamics, the braking maneuvers,
@@ -11,7 +11,7 @@ The library's value types (``PointMass``, the predictions, ``WorldModel``,
 Definitions (proved sound in ``proofs/THEOREMS.md``):
 
 * A maneuver's **trajectory** is the zero-order-hold sequence of (state,
-  control) periods of SPEC §4, integrated by eq. (4) of the paper.
+  control) periods of docs/contract.md §4, integrated by eq. (4) of the paper.
 * Its **clearance bound** ``c(e)`` is the least of: for every sample interval
   of length ``h = dt / substeps`` of the moving phase and every obstacle,
   ``(d_a + d_b - L h)/2 - (r_A + r_i)`` with ``L`` = the larger endpoint robot
@@ -25,8 +25,10 @@ Definitions (proved sound in ``proofs/THEOREMS.md``):
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from safety.limits import MAX_COORDINATE, MAX_PERIODS, MAX_SPEED, MAX_SUBSTEPS, MIN_MARGIN
 from safety.checker import DEFAULT_MARGIN, DEFAULT_SUBSTEPS, Verdict
@@ -38,7 +40,7 @@ from safety.world import LinearPrediction, PeriodicPrediction, SampledPrediction
 __all__ = ["ReferenceChecker", "Path", "RawObstacle"]
 
 INF = float("inf")
-REST_SNAP = 1e-12      # the dynamics' rest rule (SPEC §3.1 as fixed in docs/choices.md)
+REST_SNAP = 1e-12      # the dynamics' rest rule (docs/contract.md §3.1 as fixed in docs/choices.md)
 SPEED_RTOL = 1e-9      # v_max slack
 
 
@@ -65,7 +67,8 @@ def _point_ray(px: float, py: float, ax: float, ay: float, vx: float, vy: float)
 
 # ---------------------------------------------------------------- predictions, from raw data
 class RawObstacle:
-    """One prediction re-read from its fields: position, speed bound, trace distance."""
+    """One prediction re-read from its fields: position, speed bound, trace distance (m, m/s, s).
+    Raises :class:`InvalidInputError` for anything but the three built-in prediction kinds."""
 
     def __init__(self, pred: object):
         self.radius = float(pred.radius)  # type: ignore[attr-defined]
@@ -121,6 +124,8 @@ class RawObstacle:
         return w
 
     def at(self, t: float) -> tuple[float, float]:
+        """The centre ``b(t)`` [m] at model time ``t >= 0`` [s], evaluated from the raw data (linear
+        motion, piecewise-linear samples then the tail, or arc length along the closed path)."""
         if self.kind == "linear":
             return (self.p[0] + self.v[0] * t, self.p[1] + self.v[1] * t)
         if self.kind == "sampled":
@@ -180,7 +185,8 @@ class RawObstacle:
 
 # ---------------------------------------------------------------- robot paths
 class Path:
-    """A zero-order-hold path: ``periods[p] = (x, y, vx, vy, ux, uy)`` at the start of period p, then rest at ``end``."""
+    """A zero-order-hold path: ``periods[p] = (x, y, vx, vy, ux, uy)`` at the start of period p, then rest at ``end``
+    (m, m/s, m/s^2; one period lasts the robot's ``dt``)."""
 
     def __init__(self, robot: PointMass, state: tuple[float, float, float, float]):
         self.dt = float(robot.dt)
@@ -188,6 +194,8 @@ class Path:
         self.end = tuple(float(x) for x in state)
 
     def push(self, ux: float, uy: float) -> None:
+        """Append one period of control ``(ux, uy)`` [m/s^2]: the exact step of eq. (4) with the rest
+        rule (``|v'| <= REST_SNAP (|v| + |u| dt)`` sets ``v' = 0``), one scalar at a time."""
         x, y, vx, vy = self.end
         dt = self.dt
         nx = x + vx * dt + 0.5 * ux * dt * dt
@@ -201,11 +209,12 @@ class Path:
 
     @property
     def t_stop(self) -> float:
+        """When the path comes to rest [s]: the number of periods times ``dt``."""
         return len(self.periods) * self.dt
 
 
 def _maneuver_path(robot: PointMass, fam: BrakingManeuvers, state, j: int, k: int) -> tuple[Path, bool]:
-    """Integrate ``e(j, k)`` (SPEC §4); also say whether it respects ``v_max``."""
+    """Integrate ``e(j, k)`` (docs/contract.md §4); also say whether it respects ``v_max``."""
     path = Path(robot, state)
     a, dt = float(robot.a_max), float(robot.dt)
     theta = 2.0 * math.pi * j / fam.directions
@@ -268,7 +277,12 @@ def path_clearance(robot: PointMass, path: Path, world: WorldModel, substeps: in
 
 
 class ReferenceChecker:
-    """Slow, obviously correct ICS_E checker with the fast checker's interface."""
+    """Slow, obviously correct ICS_E checker with the fast checker's interface (the meaning in the
+    module docstring; docs/contract.md §4-5): the fast engine must agree with it on every input.
+
+    Raises :class:`InvalidInputError` for a robot that is not a :class:`PointMass`, a maneuver
+    family that is not a :class:`BrakingManeuvers`, ``substeps`` outside ``[1, MAX_SUBSTEPS]`` or a
+    ``margin`` outside ``[MIN_MARGIN, 1e3]`` m."""
 
     def __init__(self, robot: PointMass, maneuvers: BrakingManeuvers | None = None, *,
                  substeps: int = DEFAULT_SUBSTEPS, margin: float = DEFAULT_MARGIN):
@@ -285,7 +299,7 @@ class ReferenceChecker:
         self.substeps = int(substeps)
         self.margin = float(margin)
 
-    def _state(self, state) -> tuple[float, float, float, float]:
+    def _state(self, state: Any) -> tuple[float, float, float, float]:
         try:
             items = list(state)
         except TypeError:
@@ -300,7 +314,11 @@ class ReferenceChecker:
             raise InvalidInputError("state", list(s), "a state in the valid range (docs/choices.md \"Limits\")")
         return s  # type: ignore[return-value]
 
-    def maneuver_path(self, state, maneuver: tuple[int, int]) -> tuple[Path, bool]:
+    def maneuver_path(self, state: ArrayLike, maneuver: tuple[int, int]) -> tuple[Path, bool]:
+        """The path of ``e(j, k)`` from ``state`` (docs/contract.md §4: ``k`` swerve periods in direction
+        ``theta_j``, then the brake to rest) and whether it respects ``v_max`` (belongs to E(s)).
+        Raises :class:`InvalidInputError` for a malformed or out-of-range state, or one whose maneuvers
+        take more than ``MAX_PERIODS`` periods."""
         j, k = maneuver
         s = self._state(state)
         rb = self.robot
@@ -308,19 +326,26 @@ class ReferenceChecker:
             raise InvalidInputError("state", list(s), f"a state whose maneuvers take at most {MAX_PERIODS} periods")
         return _maneuver_path(rb, self.maneuvers, s, 0 if k == 0 else j, k)
 
-    def maneuver_clearance(self, state, maneuver: tuple[int, int], world: WorldModel, t0: float = 0.0) -> float:
-        """``c(e(j, k))`` from ``state`` reached at model time ``t0``, or ``-inf`` when ``e`` is not in E(s)."""
+    def maneuver_clearance(self, state: ArrayLike, maneuver: tuple[int, int], world: WorldModel,
+                           t0: float = 0.0) -> float:
+        """``c(e(j, k))`` [m] from ``state`` reached at model time ``t0`` [s], or ``-inf`` when ``e`` is
+        not in E(s) (module docstring). Raises :class:`InvalidInputError` as :meth:`maneuver_path`,
+        or for a prediction of a user-defined kind."""
         path, ok = self.maneuver_path(state, maneuver)
         return path_clearance(self.robot, path, world, self.substeps, t0=float(t0)) if ok else -INF
 
-    def transition_clearance(self, state, control, world: WorldModel) -> float:
-        """Clearance bound of one period under ``control``; for a robot at rest that stays at rest,
-        the larger of that and the exact distance to each obstacle's path during the period."""
+    def transition_clearance(self, state: ArrayLike, control: ArrayLike, world: WorldModel) -> float:
+        """Clearance bound [m] of one period under ``control`` [m/s^2] (``control`` is not checked
+        against ``a_max``); for a robot at rest that stays at rest, the larger of that and the exact
+        distance to each obstacle's path during the period. Raises :class:`InvalidInputError` for a
+        bad state or a prediction of a user-defined kind."""
         s = self._state(state)
         path = Path(self.robot, s)
-        path.push(float(control[0]), float(control[1]))
+        # ignores: ``control`` is read as given (no conversion, as always): ArrayLike also admits
+        # scalars, which raise TypeError here
+        path.push(float(control[0]), float(control[1]))  # type: ignore[index, arg-type]
         c = path_clearance(self.robot, path, world, self.substeps, rest=False)
-        if s[2] == 0.0 and s[3] == 0.0 and float(control[0]) == 0.0 and float(control[1]) == 0.0:
+        if s[2] == 0.0 and s[3] == 0.0 and float(control[0]) == 0.0 and float(control[1]) == 0.0:  # type: ignore[index, arg-type]
             r = float(self.robot.radius)
             still = min([RawObstacle(o).window_distance(s[0], s[1], float(self.robot.dt)) - r - o.radius
                          for o in world.obstacles] + [INF])
@@ -330,9 +355,10 @@ class ReferenceChecker:
             c = max(c, still)
         return c
 
-    def check(self, state, world: WorldModel, t0: float = 0.0) -> Verdict:
-        """``s`` (reached at model time ``t0``) in ICS_E iff no maneuver of E(s) has ``c(e) > margin``;
-        the first certified one is the witness."""
+    def check(self, state: ArrayLike, world: WorldModel, t0: float = 0.0) -> Verdict:
+        """``s`` (reached at model time ``t0`` [s]) in ICS_E iff no maneuver of E(s) has
+        ``c(e) > margin``; the first certified one (in :attr:`BrakingManeuvers.maneuvers` order) is the
+        witness. Raises :class:`InvalidInputError` as :meth:`maneuver_clearance`."""
         n = 0
         for jk in self.maneuvers.maneuvers:
             n += 1

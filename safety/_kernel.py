@@ -611,7 +611,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
 def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, rad, m, margin, units, order, B,
                      G, w, w1, R, has_ws, ws, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
                      seg_ta, seg_tb, seg_a, seg_b):
-    """ICS-AVOID's admissibility test over ``controls`` in their order (SPEC §6): the first ``u``
+    """ICS-AVOID's admissibility test over ``controls`` in their order (docs/contract.md §7): the first ``u``
     (with ``usable[u]``) whose transition bound during ``[0, dt]`` exceeds the margin - or, for a
     resting robot staying at rest, whose exact window clearance ``still[u]`` does - and whose next
     state, at model time ``dt``, is certified by some maneuver (:func:`check_kernel`, with the speed

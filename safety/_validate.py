@@ -11,6 +11,7 @@ import math
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .errors import InvalidInputError
 
@@ -74,7 +75,8 @@ def _numeric_leaves(value: Any, depth: int) -> bool:
     return all(_numeric_leaves(v, depth - 1) for v in value)
 
 
-def array(field: str, value: Any, shape: tuple[int | None, ...], *, maximum: float | None = None) -> np.ndarray:
+def array(field: str, value: Any, shape: tuple[int | None, ...], *,
+          maximum: float | None = None) -> NDArray[np.float64]:
     """Return a read-only float64 copy of ``value`` with the given shape.
 
     ``None`` in ``shape`` accepts any length along that axis (at least one). Only real numbers

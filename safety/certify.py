@@ -1,4 +1,4 @@
-"""Certificates: checkable proof objects that a control is safe (SPEC §8).
+"""Certificates: checkable proof objects that a control is safe (docs/contract.md §8).
 
 ``certify(checker, s, u, world)`` asserts: applying ``u`` for one period and
 then the witness maneuver ``e(j, k)`` from ``s' = step(s, u)`` keeps the robot
@@ -21,8 +21,10 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass
+from typing import ClassVar, Literal
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from .checker import ICSChecker, _speeds_from
 from . import _validate as V
@@ -80,7 +82,13 @@ def _matrix(field: str, x: object, rows: int, cols: int) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class Certificate:
-    """A proof that ``control`` is safe from ``state`` under the world model with ``world_digest``."""
+    """A proof that ``control`` is safe from ``state`` under the world model with ``world_digest``
+    (docs/contract.md §8): one period of ``control``, then the witness maneuver from ``next_state``,
+    is clear of every obstacle and wall for all ``t >= 0`` by more than ``margin`` [m].
+
+    Made by :func:`certify`; read back by :meth:`from_dict` / :meth:`from_json`; verified
+    independently by :meth:`check` (:func:`proofs.check_certificate`). Units: m, m/s, m/s^2, s.
+    ``ok`` is True (a :class:`Refusal`'s is False)."""
 
     robot: PointMass
     directions: int
@@ -101,11 +109,12 @@ class Certificate:
     wall_clearance: float              # exact; inf without a workspace
     clearance: float                   # claimed lower bound on the clearance, > margin
 
-    ok = True
+    ok: ClassVar[Literal[True]] = True
 
     @property
     def t_stop(self) -> float:
-        """When the witness is at rest (model time, s from the state's period start)."""
+        """When the witness is at rest [s] (model time from the start of ``state``'s period: the last
+        sample time)."""
         return float(self.times[-1])
 
     def to_dict(self) -> dict:
@@ -178,13 +187,14 @@ class Certificate:
     @classmethod
     def from_json(cls, text: str | bytes) -> "Certificate":
         """Parse JSON text strictly (no ``NaN``/``Infinity`` literals, no huge integers, bounded size
-        and nesting), then :meth:`from_dict`."""
+        and nesting), then :meth:`from_dict`; raises :class:`InvalidInputError` for anything else."""
         d = strict_json("certificate JSON", text)
         return cls.from_dict(d)
 
     def check(self, world: WorldModel, robot: PointMass | None = None, *, trust_certificate_robot: bool = False) -> None:
-        """Re-verify with the independent checker (raises ``proofs.CertificateRejected``); see
-        :func:`proofs.check_certificate` for ``robot`` and ``trust_certificate_robot``."""
+        """Re-verify with the independent checker against ``world`` (returns None, or raises
+        ``proofs.CertificateRejected`` with the reason); see :func:`proofs.check_certificate` for
+        ``robot`` and ``trust_certificate_robot`` (without either it raises :class:`InvalidInputError`)."""
         from proofs import check_certificate  # the checker lives apart from the engine
         check_certificate(self, world, robot=robot, trust_certificate_robot=trust_certificate_robot)
 
@@ -219,17 +229,28 @@ class Refusal:
     """``control`` could not be certified. ``reason`` is one of
     ``control_bound`` (|u| > a_max), ``speed_bound`` (next speed > v_max),
     ``transition_collides`` (no certified clearance during the period),
-    ``next_state_ics`` (the next state is in ICS_E)."""
+    ``next_state_ics`` (the next state is in ICS_E). ``message`` says it in words;
+    ``transition_clearance`` [m] is the certified clearance of the period when it was computed.
+    ``ok`` is False (a :class:`Certificate`'s is True)."""
 
     reason: str
     message: str
     transition_clearance: float | None = None
-    ok = False
+    ok: ClassVar[Literal[False]] = False
 
 
-def certify(checker: ICSChecker, state: object, control: object, world: WorldModel,
+def certify(checker: ICSChecker, state: ArrayLike, control: ArrayLike, world: WorldModel,
             hint: tuple[int, int] | None = None) -> Certificate | Refusal:
-    """Certify ``control`` at ``state`` under ``world`` (SPEC §8); ``hint`` a maneuver to try first."""
+    """Certify ``control`` [m/s^2] at ``state`` (``(x, y, vx, vy)``, m and m/s) under ``world``
+    (docs/contract.md §8): a :class:`Certificate` when ``|u| <= a_max``, the next speed is within
+    ``v_max``, the transition is certified collision-free and the next state is outside ICS_E (ICS-AVOID's
+    admissibility, paper §II.C); else a :class:`Refusal` saying which test failed. ``hint``: a
+    maneuver to try first for the next state.
+
+    Raises :class:`InvalidInputError` for a malformed or out-of-range state or control, a checker
+    that is not an :class:`ICSChecker`, a world that is not a :class:`WorldModel` or holds a
+    prediction of a user-defined kind (only the built-in kinds can be checked independently), or a
+    hint outside the family."""
     if not isinstance(checker, ICSChecker):
         raise InvalidInputError("checker", checker, "an ICSChecker")
     robot = checker.robot
@@ -250,7 +271,9 @@ def certify(checker: ICSChecker, state: object, control: object, world: WorldMod
     if checker.compiled:   # the admissible case in one compiled call (the same tests as below)
         got = checker.first_admissible(s, u[None, :], world, hint=hint)
         if got is not None and got[0] == 0:
-            cert = build_certificate(checker, s, u, got[1].witness, world)  # type: ignore[union-attr]
+            nxt = got[1]
+            assert nxt is not None and nxt.witness is not None   # admissible: the next state is certified
+            cert = build_certificate(checker, s, u, nxt.witness, world)
             if cert.clearance > checker.margin:
                 return cert
     s1 = robot.step(s, u)
@@ -274,7 +297,7 @@ def certify(checker: ICSChecker, state: object, control: object, world: WorldMod
     return cert
 
 
-def build_certificate(checker: ICSChecker, s: np.ndarray, u: np.ndarray, witness: tuple[int, int],
+def build_certificate(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np.float64], witness: tuple[int, int],
                       world: WorldModel) -> Certificate:
     """Assemble the certificate of ``u`` then ``witness`` (all numbers computed afresh, no culling)."""
     robot, fam, m = checker.robot, checker.maneuvers, checker.substeps

@@ -1,4 +1,4 @@
-"""The fast ICS checker and Safe Control Kernel (SPEC §4-6).
+"""The fast ICS checker and Safe Control Kernel (docs/contract.md §4-6).
 
 Meaning (the reference checker, :mod:`proofs.reference`, states it plainly):
 a maneuver ``e`` from ``s`` is *certified* when its clearance lower bound
@@ -18,7 +18,7 @@ a maneuver ``e`` from ``s`` is *certified* when its clearance lower bound
   (period endpoints and the vertex of each parabola) against the workspace
   shrunk by ``r_A``.
 
-``s`` is in ``ICS_E`` when no maneuver of E(s) is certified (SPEC §4). The fast
+``s`` is in ``ICS_E`` when no maneuver of E(s) is certified (docs/contract.md §4). The fast
 engine integrates all maneuvers at once, culls obstacles that provably pass
 every interval, and stops at the first chunk of maneuvers holding a certified
 one (the hint, e.g. last period's witness tail, is tried first). It must agree
@@ -29,8 +29,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _kernel
 from . import _validate as V
@@ -52,7 +54,7 @@ DEFAULT_SUBSTEPS = 4
 
 @dataclass(frozen=True)
 class Verdict:
-    """Result of an ICS check.
+    """Result of an ICS check (:meth:`ICSChecker.check`; docs/contract.md §4-5).
 
     ``is_ics``: no maneuver of E(s) is certified (``s`` in ICS_E; an ICS or not,
     but never a false "safe"). ``witness``: a certified maneuver ``(j, k)`` when
@@ -112,9 +114,10 @@ class _Pack:
         motion = world._cache.get("motion")
         if motion is not None and len(motion[0]) and np.all(motion[0] <= 1):
             return _Pack._from_motion(motion)
-        pieces = [o.trace_pieces() for o in world.obstacles]
-        if not pieces or any(p is None for p in pieces):
+        got = [o.trace_pieces() for o in world.obstacles]
+        if not got or any(p is None for p in got):
             return None
+        pieces = cast("list[tuple]", got)      # none is None (just checked)
         counts = np.array([len(p[0]) for p in pieces], dtype=int)
         offs = np.concatenate([[0], np.cumsum(counts)[:-1]])
         has = counts > 0
@@ -194,12 +197,14 @@ class _Pack:
 
 
 class ICSChecker:
-    """Fast ICS checker over the maneuver family ``maneuvers`` (SPEC §4-6).
+    """Fast ICS checker over the maneuver family ``maneuvers`` (docs/contract.md §4-6).
 
     ``substeps`` samples per period for the Lipschitz bound; ``margin`` [m] the
     clearance a certified maneuver must exceed (at least ``limits.MIN_MARGIN``, the rounding
     bound of the valid range times ten); ``chunk`` maneuvers per vectorised batch of the numpy
     engine; ``compiled`` (a bool) selects the compiled engine when the world packs.
+    A state is in ICS_E when no maneuver of E(s) has a clearance bound ``c(e) > margin`` (module
+    docstring; the paper's §II.C, ICS checking with braking maneuvers).
     Raises :class:`InvalidInputError` for any out-of-range parameter.
     """
 
@@ -225,14 +230,20 @@ class ICSChecker:
         self._mem = np.full((maneuvers.directions * (maneuvers.swerve_steps + 1), 2), -1, dtype=np.int64)
 
     # -- public ----------------------------------------------------------
-    def check(self, state: object, world: WorldModel, hint: tuple[int, int] | None = None, *,
+    def check(self, state: ArrayLike, world: WorldModel, hint: tuple[int, int] | None = None, *,
               at_period: int = 0) -> Verdict:
-        """Is ``state`` in ICS_E under ``world``? A witness and its clearance if not.
+        """Is ``state`` (``(x, y, vx, vy)``, m and m/s) in ICS_E under ``world``? A witness maneuver and
+        its certified clearance [m] if not (docs/contract.md §4-5). ``hint``: a maneuver ``(j, k)``
+        tried first (e.g. the tail of the last witness); it never changes the verdict.
 
         ``at_period``: ``state`` is reached ``at_period`` control periods after the model's time
         origin, i.e. at model time ``t0 = at_period dt``; the obstacles are taken from there on. This is
         ``check(state, world.shifted(at_period * dt))`` without re-basing the predictions (the next
-        state of a decision is checked with ``at_period=1`` on the same model and its caches)."""
+        state of a decision is checked with ``at_period=1`` on the same model and its caches).
+
+        Raises :class:`InvalidInputError` for a malformed or out-of-range state (also one whose
+        maneuvers leave the valid range), a world that is not a :class:`WorldModel`, a hint outside
+        the family, or a bad ``at_period``."""
         s = self.robot.state(state)
         _check_world(world)
         at = at_period if type(at_period) is int and 0 <= at_period <= self._max_at else \
@@ -245,7 +256,7 @@ class ICSChecker:
             if v is not None:
                 return v
         plan = self.maneuvers.plan(self.robot, s)
-        order = list(np.nonzero(plan.admitted)[0])
+        order: list[int] = np.nonzero(plan.admitted)[0].tolist()
         if hint is not None:
             h = self.maneuvers.index(hint)
             if plan.admitted[h]:
@@ -267,13 +278,16 @@ class ICSChecker:
             done += len(idx)
             best = int(np.argmax(clr))
             if clr[best] > self.margin:
-                return Verdict(False, tuple(int(x) for x in plan.ids[idx[best]]), float(clr[best]), done)
+                return Verdict(False, (int(plan.ids[idx[best], 0]), int(plan.ids[idx[best], 1])), float(clr[best]),
+                               done)
         return Verdict(True, None, float("-inf"), len(order))
 
-    def check_many(self, states: object, world: WorldModel, batch: int = 1024, at_period: int = 0) -> list[Verdict]:
+    def check_many(self, states: ArrayLike, world: WorldModel, batch: int = 1024,
+                   at_period: int = 0) -> list[Verdict]:
         """:meth:`check` for many states ``(C, 4)`` at once (the same verdicts; the witness may be
         another certified maneuver). Validated as :meth:`check` validates one state: every row finite
-        and in range, an ``(C, 4)`` array of real numbers (``C = 0`` gives ``[]``)."""
+        and in range, an ``(C, 4)`` array of real numbers (``C = 0`` gives ``[]``); raises
+        :class:`InvalidInputError` naming the bad row or argument."""
         from .maneuvers import integrate
         if isinstance(states, (list, tuple)) and len(states) == 0:
             return []
@@ -311,7 +325,7 @@ class ICSChecker:
             mine = np.nonzero((owner == c) & (clr > self.margin))[0]
             if len(mine):
                 j = mine[int(np.argmax(clr[mine]))]
-                out.append(Verdict(False, tuple(int(x) for x in ids[surv[j] % K]), float(clr[j]), K))
+                out.append(Verdict(False, (int(ids[surv[j] % K, 0]), int(ids[surv[j] % K, 1])), float(clr[j]), K))
             else:
                 out.append(Verdict(True, None, float("-inf"), K))
         return out
@@ -332,6 +346,7 @@ class ICSChecker:
         if kd is None:
             N = len(world.obstacles)
             if N:
+                assert pack is not None                  # obstacles and no pack returned above
                 sp = np.hypot(pack.ray_v[:, 0], pack.ray_v[:, 1])
                 ray_dir = pack.ray_v / np.where(sp > 0, sp, 1.0)[:, None]
                 first = np.zeros(N, np.int64)
@@ -401,7 +416,9 @@ class ICSChecker:
         B, w, R, has_ws, wsa, trace = cw
         m = self.substeps
         vmax = -1.0 if robot.v_max is None else robot.v_max
-        idx, clr, n, late = _kernel.check_kernel(s, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin, fam._units,  # type: ignore[attr-defined]
+        # ignores: ``_units`` is set in __post_init__; mypy cannot match ``*trace`` (12 arrays) followed
+        # by more positional arguments against the compiled function's signature
+        idx, clr, n, late = _kernel.check_kernel(s, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin, fam._units,  # type: ignore[attr-defined, call-arg]
                                          order, B, at * m, periods * m + 1, at * robot.dt, w, R, has_ws, wsa, *trace,
                                          self._mem, latest)
         if idx == -2:  # pragma: no cover - the period bound above is generous
@@ -413,15 +430,17 @@ class ICSChecker:
         j, k = int(order[idx, 0]), int(order[idx, 1])
         return Verdict(False, (0, 0) if k == 0 else (j, k), float(clr), int(n))
 
-    def first_admissible(self, state: np.ndarray, controls: np.ndarray, world: WorldModel,
-                         hint: tuple[int, int] | None = None, scores: np.ndarray | None = None,
+    def first_admissible(self, state: NDArray[np.float64], controls: NDArray[np.float64], world: WorldModel,
+                         hint: tuple[int, int] | None = None, scores: NDArray[np.float64] | None = None,
                          ) -> tuple[int, Verdict | None, float, int] | None:
-        """The first of ``controls`` (in order) that is admissible from ``state``: next speed
+        """The first of ``controls`` ``(C, 2)`` [m/s^2] (in order) that is admissible from ``state``
+        (ICS-AVOID's test, docs/contract.md §7; paper §II.C): next speed
         ``<= v_max``, transition certified (:meth:`transition_clearance`), next state outside ICS_E
         at model time ``dt`` (:meth:`check` with ``at_period=1``; ``hint`` tried first). One compiled
         call for the whole scan. Returns ``(index, verdict of the next state, transition clearance,
-        next states checked)`` - index -1 when none is admissible -, or None when the compiled engine
-        cannot take ``world``. No validation (a hot path of the schemes).
+        next states checked)`` - index -1 when none is admissible (the verdict then None) -, or None
+        when the compiled engine cannot take ``world`` or is off. No validation (a hot path of the
+        schemes): ``state`` a validated (4,) float array, ``controls`` within ``a_max``.
 
         ``scores``: NaN where wanted; when none is admissible those entries hold the value
         :meth:`latest_collision` ranks by (computed during the scan, no second pass)."""
@@ -460,8 +479,10 @@ class ICSChecker:
         j, k = int(order[oi, 0]), int(order[oi, 1])
         return int(c), Verdict(False, (0, 0) if k == 0 else (j, k), float(clr), int(oi) + 1), float(tc), int(n)
 
-    def maneuver_clearance(self, state: object, maneuver: tuple[int, int], world: WorldModel) -> float:
-        """The clearance lower bound ``c(e)`` [m] of one maneuver (``-inf`` if not in E(s))."""
+    def maneuver_clearance(self, state: ArrayLike, maneuver: tuple[int, int], world: WorldModel) -> float:
+        """The clearance lower bound ``c(e)`` [m] of one maneuver ``e(j, k)`` from ``state`` over all
+        ``t >= 0`` (module docstring; ``-inf`` if ``e`` is not in E(s)). Raises
+        :class:`InvalidInputError` for a bad state, maneuver or world."""
         s = self.robot.state(state)
         _check_world(world)
         self._in_range(s)
@@ -472,8 +493,10 @@ class ICSChecker:
         frame = self._frame(world, int(plan.n_periods[i]))
         return float(self._clearances(plan, np.array([i]), world, frame)[0])
 
-    def transition_clearance(self, state: object, control: object, world: WorldModel) -> float:
-        """Clearance lower bound of one period under ``control`` (the moving-phase bound on ``[0, dt]``)."""
+    def transition_clearance(self, state: ArrayLike, control: ArrayLike, world: WorldModel) -> float:
+        """Clearance lower bound [m] of one period under ``control`` [m/s^2] (the moving-phase bound on
+        ``[0, dt]``; for a robot at rest that stays at rest, at least the exact clearance of the window).
+        Raises :class:`InvalidInputError` for a bad state, control or world, or ``|control| > a_max``."""
         s = self.robot.state(state)
         u = self.robot.control(control)
         _check_world(world)
@@ -481,8 +504,10 @@ class ICSChecker:
             raise InvalidInputError("control", u.tolist(), f"an acceleration with |u| <= a_max = {self.robot.a_max}")
         return float(self.transitions_clearance(s, u[None, :], world)[0])
 
-    def transitions_clearance(self, state: np.ndarray, controls: np.ndarray, world: WorldModel) -> np.ndarray:
-        """:meth:`transition_clearance` for many controls ``(C, 2)`` at once (no validation)."""
+    def transitions_clearance(self, state: NDArray[np.float64], controls: NDArray[np.float64],
+                              world: WorldModel) -> NDArray[np.float64]:
+        """:meth:`transition_clearance` [m] for many controls ``(C, 2)`` at once, shape (C,) (no
+        validation)."""
         from .robot import zoh_step
         C = controls.shape[0]
         p0 = np.tile(state[:2], (C, 1))
@@ -500,19 +525,22 @@ class ICSChecker:
             clr = np.where(still, np.maximum(clr, stationary_clearance(self.robot, state[:2], world, self.robot.dt)), clr)
         return clr
 
-    def plan_clearances(self, plan: ManeuverPlan, world: WorldModel, rest: bool = True) -> np.ndarray:
-        """Clearance lower bounds of every row of ``plan`` (no early exit); ``rest=False`` drops the
-        rest phase, i.e. truncates the look-ahead at each row's stop (TVDW's ``t_B``)."""
+    def plan_clearances(self, plan: ManeuverPlan, world: WorldModel, rest: bool = True) -> NDArray[np.float64]:
+        """Clearance lower bounds [m] of every row of ``plan`` (no early exit), shape (M,); ``rest=False``
+        drops the rest phase, i.e. truncates the look-ahead at each row's stop (TVDW's ``t_B``,
+        docs/contract.md §7). Raises :class:`InvalidInputError` if ``world`` is not a WorldModel."""
         _check_world(world)
         n = plan.n_periods.shape[0]
         frame = self._frame(world, int(plan.n_periods.max()) if n else 0)
         return self._clearances(plan, np.arange(n), world, frame, rest=rest)
 
-    def failure_times(self, plan: ManeuverPlan, world: WorldModel, rest: bool = True, chunk: int = 256) -> np.ndarray:
-        """For each row of ``plan``, the earliest model time at which its certified bound fails
+    def failure_times(self, plan: ManeuverPlan, world: WorldModel, rest: bool = True,
+                      chunk: int = 256) -> NDArray[np.float64]:
+        """For each row of ``plan``, the earliest model time [s] at which its certified bound fails
         (``<= margin``): the start of the first failing sample interval or wall period, or the stop
         time if only the rest phase fails; ``inf`` if the row is certified. Used by the schemes'
-        best-effort fallbacks ("the candidate whose first collision comes latest"); not a hot path."""
+        best-effort fallbacks ("the candidate whose first collision comes latest", docs/contract.md §7);
+        not a hot path. Raises :class:`InvalidInputError` if ``world`` is not a WorldModel."""
         _check_world(world)
         M = plan.n_periods.shape[0]
         out = np.full(M, np.inf)
@@ -561,13 +589,14 @@ class ICSChecker:
             out[idx] = t_fail
         return out
 
-    def latest_collision(self, state: np.ndarray, controls: np.ndarray, world: WorldModel,
-                         scores: np.ndarray | None = None) -> int:
+    def latest_collision(self, state: NDArray[np.float64], controls: NDArray[np.float64], world: WorldModel,
+                         scores: NDArray[np.float64] | None = None) -> int:
         """Index of the control whose first predicted collision comes latest (a best effort when
         nothing is admissible): the first failing time of its transition if that fails, else ``dt``
         plus the latest first-failure time over the maneuvers of E(s'); ties go to the larger
         transition clearance, then to the earlier control. ``scores``: those values, when a scan
-        (:meth:`first_admissible`) has already computed them."""
+        (:meth:`first_admissible`) has already computed them. The schemes' fallback
+        (docs/contract.md §7); no validation."""
         from .maneuvers import integrate
         robot, fam = self.robot, self.maneuvers
         if scores is not None and not np.isnan(scores).any():
@@ -595,8 +624,9 @@ class ICSChecker:
         clr = self.transitions_clearance(state, controls, world)
         return int(np.lexsort((np.arange(C), -clr, -score))[0])
 
-    def kernel(self, state: object) -> np.ndarray:
-        """``Kernel(s)``: first controls of all maneuvers in E(s), shape (n, 2) (SPEC §6)."""
+    def kernel(self, state: ArrayLike) -> NDArray[np.float64]:
+        """``Kernel(s)``: first controls [m/s^2] of all maneuvers in E(s), shape (n, 2) (docs/contract.md §6;
+        :meth:`BrakingManeuvers.kernel`). Raises :class:`InvalidInputError` for a bad state."""
         return self.maneuvers.kernel(self.robot, state)
 
     # -- engine -----------------------------------------------------------
@@ -727,14 +757,15 @@ def _speeds_from(world: WorldModel, t0: float) -> np.ndarray:
             base = np.array([o.speed_bound for o in obs], dtype=float)
             tail = np.array([math.hypot(o.tail_velocity[0], o.tail_velocity[1]) if type(o) is SampledPrediction else 0.0
                              for o in obs])
-            got = _kernel.speeds_from(t0, *motion[:6], base, tail)
+            # ignore: mypy cannot match ``*motion[:6]`` followed by more arguments (as in _check_compiled)
+            got = _kernel.speeds_from(t0, *motion[:6], base, tail)  # type: ignore[call-arg]
         else:
             got = np.array([o.speed_bound_from(t0) for o in world.obstacles], dtype=float)
         world._cache[key] = got
     return got
 
 
-def stationary_clearance(robot: PointMass, point: np.ndarray, world: WorldModel, T: float) -> float:
+def stationary_clearance(robot: PointMass, point: NDArray[np.float64], world: WorldModel, T: float) -> float:
     """Exact clearance of a robot resting at ``point`` during ``[0, T]``: each obstacle's path over the
     window is a polyline (between its breakpoints), so point-segment distances are exact; ``-inf`` if a
     prediction gives no breakpoints (the caller keeps its Lipschitz bound)."""
@@ -754,8 +785,8 @@ def stationary_clearance(robot: PointMass, point: np.ndarray, world: WorldModel,
         best = min(best, float(np.hypot(r[:, 0], r[:, 1]).min()) - robot.radius - o.radius)
     ws = world.workspace
     if ws is not None:
-        x, y, r = float(point[0]), float(point[1]), robot.radius
-        best = min(best, x - r - ws.xmin, y - r - ws.ymin, ws.xmax - x - r, ws.ymax - y - r)
+        x, y, rad = float(point[0]), float(point[1]), robot.radius
+        best = min(best, x - rad - ws.xmin, y - rad - ws.ymin, ws.xmax - x - rad, ws.ymax - y - rad)
     return best
 
 

@@ -1,4 +1,4 @@
-"""The library's exceptions: one base class, :class:`SafetyError` (SPEC §11)."""
+"""The library's exceptions: one base class, :class:`SafetyError` (docs/contract.md §11)."""
 
 from __future__ import annotations
 
@@ -6,14 +6,16 @@ __all__ = ["SafetyError", "InvalidInputError"]
 
 
 class SafetyError(Exception):
-    """Base class of every error this library raises on purpose."""
+    """Base class of every error this library raises on purpose (docs/contract.md §11): catch it to
+    catch them all (:class:`InvalidInputError`, ``proofs.CertificateRejected``)."""
 
 
 class InvalidInputError(SafetyError, ValueError):
     """A public entry point was given a value it cannot accept.
 
     The message names the field and the offending value, e.g.
-    ``robot.a_max must be a finite number > 0, got -1.0``.
+    ``robot.a_max must be a finite number > 0, got -1.0``; the attributes ``field``, ``value`` and
+    ``expected`` hold them. Also a :class:`ValueError`.
     """
 
     def __init__(self, field: str, value: object, expected: str):

@@ -1,6 +1,6 @@
 """Exact minimum distance between a robot piece and a piecewise-linear obstacle motion.
 
-Not used by the checker (which certifies with the Lipschitz bound of SPEC §5);
+Not used by the checker (which certifies with the Lipschitz bound of docs/contract.md §5);
 used to *count* collisions in the benchmark simulator and as ground truth in
 tests. On ``tau in [0, T]`` the robot follows ``p(tau) = p0 + v0 tau + u tau^2/2``;
 between its breakpoints an obstacle moves as ``b(tau) = b0 + w tau``. The
@@ -15,6 +15,7 @@ so the minimum is at an end point or at a real root of that cubic in the piece.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .errors import InvalidInputError
 from .world import Prediction
@@ -43,9 +44,12 @@ def _piece_min(A: np.ndarray, B: np.ndarray, C: np.ndarray, T: float) -> tuple[f
     return best
 
 
-def min_distance(p0: np.ndarray, v0: np.ndarray, u: np.ndarray, prediction: Prediction, t0: float,
-                 T: float) -> tuple[float, float]:
-    """``min_{tau in [0, T]} |p(tau) - b(t0 + tau)|`` and the ``tau`` where it occurs (exact)."""
+def min_distance(p0: NDArray[np.float64], v0: NDArray[np.float64], u: NDArray[np.float64], prediction: Prediction,
+                 t0: float, T: float) -> tuple[float, float]:
+    """``min_{tau in [0, T]} |p(tau) - b(t0 + tau)|`` [m] and the ``tau`` [s] where it occurs (exact),
+    for the robot piece ``p(tau) = p0 + v0 tau + u tau^2/2`` (shapes (2,); m, m/s, m/s^2) against the
+    centre ``b`` of ``prediction`` from model time ``t0``. Raises :class:`InvalidInputError` if the
+    prediction is not piecewise linear (no :meth:`Prediction.breakpoints`)."""
     bps = prediction.breakpoints(t0, t0 + T)
     if bps is None:
         raise InvalidInputError("prediction", prediction, "a piecewise-linear prediction (with breakpoints)")

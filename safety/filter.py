@@ -1,4 +1,4 @@
-"""A safety filter for other code's controllers (SPEC §8; paper §II.C).
+"""A safety filter for other code's controllers (docs/contract.md §8; paper §II.C).
 
 ``SafetyFilter(checker).filter(state, u_nominal, world)`` returns the nominal
 control with its certificate whenever it is admissible (the transition is
@@ -38,6 +38,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _validate as V
 from . import limits as LIM
@@ -52,8 +53,8 @@ __all__ = ["SafetyFilter", "FilterResult"]
 
 @dataclass(frozen=True)
 class FilterResult:
-    """``control`` to apply; ``certificate`` (None only when the state is in ICS_E or too fast to
-    certify any control, see :class:`SafetyFilter`);
+    """What :meth:`SafetyFilter.filter` returns: ``control`` [m/s^2] to apply; ``certificate`` (None
+    only when the state is in ICS_E or too fast to certify any control, see :class:`SafetyFilter`);
     ``modified``: the nominal was replaced; ``reason`` in words; ``nominal``: why the nominal was
     refused (None when it was admissible)."""
 
@@ -65,12 +66,16 @@ class FilterResult:
 
 
 class SafetyFilter:
-    """Minimal-change safety filter around an :class:`ICSChecker`.
+    """Minimal-change safety filter around an :class:`ICSChecker` (docs/contract.md §8; the module
+    docstring gives its steps, the kernel theorem of the paper's §II.C its guarantee).
 
     ``rings`` x ``directions``: the polar grid of the pool; ``max_constraints``:
     rows of the linearised program (the nearest samples are kept); ``buffer`` [m]:
     extra clearance asked of the linearisation; ``bisections``: steps of the
-    segment search when the projection itself is not certified.
+    segment search when the projection itself is not certified; ``budget``: at most this many
+    pool controls are checked per call (None: no limit).
+    Raises :class:`InvalidInputError` for a checker that is not an :class:`ICSChecker` or a
+    parameter out of range.
     """
 
     def __init__(self, checker: ICSChecker, *, rings: int = 4, directions: int = 24, max_constraints: int = 48,
@@ -125,7 +130,7 @@ class SafetyFilter:
         return np.array(sol.x, float)
 
     # -- public -----------------------------------------------------------
-    def filter(self, state: object, u_nominal: object, world: WorldModel) -> FilterResult:
+    def filter(self, state: ArrayLike, u_nominal: ArrayLike, world: WorldModel) -> FilterResult:
         """The nominal control ``u_nominal`` [m/s^2] when it is admissible at ``state`` under ``world``
         (with its certificate), else the nearest certified control found (module docstring, steps
         1-5). Raises :class:`InvalidInputError` for a malformed state, control or world."""
@@ -137,7 +142,7 @@ class SafetyFilter:
         first = certify(checker, s, u_nom, world)
         if first.ok:
             return FilterResult(u_nom.copy(), first, False, "nominal control is admissible")
-        refusal: Refusal = first  # type: ignore[assignment]
+        refusal: Refusal = first
         speed = float(np.hypot(s[2], s[3]))
         if robot.v_max is not None and not robot.speed_ok(max(0.0, speed - robot.a_max * robot.dt)):
             u = checker.maneuvers.brake_control(robot, s[2:])
@@ -185,7 +190,7 @@ class SafetyFilter:
         if got is not None:
             return got[1].witness if got[0] == 0 else None  # type: ignore[union-attr]
         c = certify(checker, s, u, world, hint=hint)
-        return c.witness if c.ok else None  # type: ignore[union-attr]
+        return c.witness if c.ok else None
 
     # -- steps -------------------------------------------------------------
     def _nearest_in_pool(self, s: np.ndarray, target: np.ndarray, world: WorldModel, within: float):

@@ -1,4 +1,4 @@
-"""Braking-maneuver sets: the explicit evasive set E(s) (SPEC §4).
+"""Braking-maneuver sets: the explicit evasive set E(s) (docs/contract.md §4).
 
 For a state ``s``, ``E(s) = { e(j, k) }`` with ``j`` one of ``directions``
 world-frame directions ``theta_j = 2 pi j / directions`` and ``k`` in
@@ -18,7 +18,7 @@ brake never speeds up and is always in E(s).
 E is *closed under tails*: one period into ``e(j, k)`` the rest is
 ``e(j, k-1)`` from the new state (``e(0, 0)`` when ``k = 1``), and the rest of a
 brake is a brake (:meth:`BrakingManeuvers.tail`). ``Kernel(s)`` is the set of
-first controls of E(s) (SPEC §6, paper §II.C).
+first controls of E(s) (docs/contract.md §6, paper §II.C).
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as V
 from . import limits as LIM
@@ -46,6 +47,7 @@ class ManeuverPlan:
     ``controls[p, m]`` its control there; ``n_periods[m]`` counts its moving
     periods (after them it rests at ``stops[m]``). ``admitted[m]`` says whether
     it respects ``v_max`` (belongs to E(s)). Rows are in :attr:`BrakingManeuvers.maneuvers` order.
+    Units: states ``(x, y, vx, vy)`` in m and m/s, controls in m/s^2, stops in m.
     """
 
     ids: np.ndarray          # (M, 2) int: (j, k)
@@ -58,7 +60,11 @@ class ManeuverPlan:
 
 @dataclass(frozen=True)
 class BrakingManeuvers:
-    """The maneuver family ``e(j, k)``: ``directions`` >= 1, ``swerve_steps`` >= 0."""
+    """The maneuver family ``e(j, k)``: ``directions`` >= 1, ``swerve_steps`` >= 0 (the explicit
+    evasive set E(s) of docs/contract.md §4 and the paper's §II.C; module docstring).
+
+    Raises :class:`InvalidInputError` unless both are integers in the valid range
+    (``MAX_DIRECTIONS``, ``MAX_SWERVE_STEPS``)."""
 
     directions: int = 16
     swerve_steps: int = 10
@@ -79,12 +85,14 @@ class BrakingManeuvers:
     # -- the family ---------------------------------------------------------
     @property
     def maneuvers(self) -> tuple[Maneuver, ...]:
-        """All ``(j, k)``: the brake ``(0, 0)`` first, then by ``k``, then by ``j``."""
+        """All ``(j, k)``: the brake ``(0, 0)`` first, then by ``k``, then by ``j``
+        (``1 + directions * swerve_steps`` maneuvers)."""
         return self._ids  # type: ignore[attr-defined]
 
     def validate(self, maneuver: object) -> Maneuver:
         """``maneuver`` as a member ``(j, k)`` of the family (``(0, 0)`` for any brake ``(j, 0)``);
-        a pair of integers (``(1.5, 2)`` is refused, not truncated)."""
+        a pair of integers (``(1.5, 2)`` is refused, not truncated). Raises
+        :class:`InvalidInputError` for anything else or a pair outside the family."""
         pair = tuple(maneuver) if isinstance(maneuver, (tuple, list, np.ndarray)) else None
         if pair is None or len(pair) != 2 or not all(
                 isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_)) for x in pair):
@@ -97,21 +105,26 @@ class BrakingManeuvers:
         return m
 
     def index(self, maneuver: Maneuver) -> int:
+        """The row of ``maneuver`` in :attr:`maneuvers` (and in a :class:`ManeuverPlan`), after
+        :meth:`validate` (which raises :class:`InvalidInputError` for a non-member)."""
         return self._index[self.validate(maneuver)]  # type: ignore[attr-defined]
 
     def tail(self, maneuver: Maneuver) -> Maneuver:
-        """The maneuver that remains after one period: ``(j, k-1)``, or the brake."""
+        """The maneuver that remains after one period: ``(j, k-1)``, or the brake ``(0, 0)`` (E is
+        closed under tails, docs/contract.md §4). Raises :class:`InvalidInputError` for a non-member."""
         j, k = self.validate(maneuver)
         return (0, 0) if k <= 1 else (j, k - 1)
 
-    def swerve_control(self, robot: PointMass, j: int) -> np.ndarray:
-        """``u_j = a_max (cos theta_j, sin theta_j)``."""
+    def swerve_control(self, robot: PointMass, j: int) -> NDArray[np.float64]:
+        """``u_j = a_max (cos theta_j, sin theta_j)`` [m/s^2], ``theta_j = 2 pi j / directions``,
+        shape (2,) (``j`` is not validated)."""
         return robot.a_max * self._units[j]  # type: ignore[attr-defined]
 
     @staticmethod
-    def brake_control(robot: PointMass, velocity: np.ndarray) -> np.ndarray:
-        """``-min(a_max, |v|/dt) v/|v|`` (zero at rest), computed as :func:`integrate` does
-        (``-(c / |v|) v``), so it is bit for bit the first control of the brake maneuver."""
+    def brake_control(robot: PointMass, velocity: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``-min(a_max, |v|/dt) v/|v|`` [m/s^2] for a ``velocity`` [m/s] of shape (2,) (zero at rest),
+        computed as :func:`integrate` does (``-(c / |v|) v``), so it is bit for bit the first control
+        of the brake maneuver (docs/contract.md §4). No validation."""
         s = float(np.hypot(velocity[0], velocity[1]))
         if s == 0.0:
             return np.zeros(2)
@@ -119,8 +132,9 @@ class BrakingManeuvers:
         return -(c / s) * np.asarray(velocity, float)
 
     # -- integration -------------------------------------------------------
-    def plan(self, robot: PointMass, state: object) -> ManeuverPlan:
-        """Integrate every maneuver of the family from ``state`` (vectorised over maneuvers)."""
+    def plan(self, robot: PointMass, state: ArrayLike) -> ManeuverPlan:
+        """Integrate every maneuver of the family from ``state`` (vectorised over maneuvers) with the
+        exact step of eq. (4). Raises :class:`InvalidInputError` for a malformed or out-of-range state."""
         s = robot.state(state)
         ids = np.array(self.maneuvers, dtype=int)
         u_sw = robot.a_max * self._units[ids[:, 0]]  # type: ignore[attr-defined]
@@ -128,18 +142,23 @@ class BrakingManeuvers:
         plan.admitted[0] = True  # the pure brake never speeds up
         return plan
 
-    def controls(self, robot: PointMass, state: object, maneuver: Maneuver) -> np.ndarray:
-        """The zero-order-hold control sequence of ``e(j, k)`` from ``state``: shape (n, 2)."""
+    def controls(self, robot: PointMass, state: ArrayLike, maneuver: Maneuver) -> NDArray[np.float64]:
+        """The zero-order-hold control sequence [m/s^2] of ``e(j, k)`` from ``state``: shape (n, 2), one
+        row per moving period. Raises :class:`InvalidInputError` for a bad state or maneuver."""
         plan = self.plan(robot, state)
         i = self.index(maneuver)
         return plan.controls[: plan.n_periods[i], i].copy()
 
-    def admitted(self, robot: PointMass, state: object, maneuver: Maneuver) -> bool:
-        """Whether ``e(j, k)`` is in E(s) (respects ``v_max``)."""
+    def admitted(self, robot: PointMass, state: ArrayLike, maneuver: Maneuver) -> bool:
+        """Whether ``e(j, k)`` is in E(s) (every period-end speed ``<= v_max``). Raises
+        :class:`InvalidInputError` for a bad state or maneuver."""
         return bool(self.plan(robot, state).admitted[self.index(maneuver)])
 
-    def positions(self, robot: PointMass, state: object, maneuver: Maneuver, times: object) -> np.ndarray:
-        """Closed-form robot centre along ``e(j, k)`` at ``times >= 0`` (rest after the stop): (n, 2)."""
+    def positions(self, robot: PointMass, state: ArrayLike, maneuver: Maneuver,
+                  times: ArrayLike) -> NDArray[np.float64]:
+        """Closed-form robot centre [m] along ``e(j, k)`` at ``times >= 0`` [s] (rest after the stop):
+        shape (n, 2). Raises :class:`InvalidInputError` for a bad state, maneuver or times (negative,
+        not finite, not a 1-d array)."""
         t = V.array("times", times, (None,))
         if np.any(t < 0):
             raise InvalidInputError("times", t.tolist(), "times >= 0")
@@ -152,11 +171,13 @@ class BrakingManeuvers:
         u = np.where((per < n)[:, None], plan.controls[np.minimum(per, max(n - 1, 0)), i] if n else 0.0, 0.0)
         return st[:, :2] + st[:, 2:] * tau[:, None] + 0.5 * u * (tau * tau)[:, None]
 
-    def kernel(self, robot: PointMass, state: object) -> np.ndarray:
-        """``Kernel(s)``: the first controls of all maneuvers in E(s) (SPEC §6), shape (n, 2).
+    def kernel(self, robot: PointMass, state: ArrayLike) -> NDArray[np.float64]:
+        """``Kernel(s)``: the first controls [m/s^2] of all maneuvers in E(s) (docs/contract.md §6;
+        paper §II.C), shape (n, 2).
 
         The brake control first, then ``u_j`` for each direction whose one-period
         swerve respects ``v_max`` (if ``e(j, k)`` is in E(s) for some k >= 1, so is ``e(j, 1)``).
+        Raises :class:`InvalidInputError` for a malformed or out-of-range state.
         """
         s = robot.state(state)
         out = [self.brake_control(robot, s[2:])]
@@ -168,28 +189,28 @@ class BrakingManeuvers:
         return np.array(out)
 
 
-def integrate(robot: PointMass, state: np.ndarray, u_first: np.ndarray, ks: np.ndarray,
-              ids: np.ndarray | None = None) -> ManeuverPlan:
+def integrate(robot: PointMass, state: NDArray[np.float64], u_first: NDArray[np.float64], ks: NDArray[np.int_],
+              ids: NDArray[np.int_] | None = None) -> ManeuverPlan:
     """Integrate, for each row m, "apply ``u_first[m]`` for ``ks[m]`` periods, then brake to rest".
 
     ``state`` is one state (4,) shared by all rows or one per row (M, 4). This is
     ``e(j, k)`` for ``u_first = u_j``; with ``ks = 1`` and arbitrary controls it is
-    TVDW's "reach the candidate velocity, then brake" (SPEC §7).
+    TVDW's "reach the candidate velocity, then brake" (docs/contract.md §7).
     ``admitted[m]``: every period-end speed of the first phase is ``<= v_max``.
     The periods are integrated one by one with :func:`zoh_step` (T5 needs the
-    same arithmetic as :meth:`PointMass.step`).
+    same arithmetic as :meth:`PointMass.step`). No validation (a hot path).
     """
     M = u_first.shape[0]
     if M == 1 and np.ndim(state) == 1:   # one row (certificates, the filter): compiled, same arithmetic
         from ._kernel import integrate_one
         st = np.asarray(state, float)
         k = int(ks[0])
-        speed = float(np.hypot(st[2], st[3]))
-        cap = k + int(np.ceil((speed + robot.a_max * robot.dt * k) / (robot.a_max * robot.dt))) + 2
-        vcap = -1.0 if robot.v_max is None else robot.v_max * (1.0 + 1e-9)
+        speed1 = float(np.hypot(st[2], st[3]))
+        cap = k + int(np.ceil((speed1 + robot.a_max * robot.dt * k) / (robot.a_max * robot.dt))) + 2
+        vcap1 = -1.0 if robot.v_max is None else robot.v_max * (1.0 + 1e-9)
         starts, controls, n, adm = integrate_one(float(st[0]), float(st[1]), float(st[2]), float(st[3]),
                                                  float(u_first[0, 0]), float(u_first[0, 1]), k, robot.a_max,
-                                                 robot.dt, vcap, cap)
+                                                 robot.dt, vcap1, cap)
         return ManeuverPlan(ids=np.zeros((1, 2), int) if ids is None else ids, starts=starts[:, None, :],
                             controls=controls[:, None, :], n_periods=np.array([n]), admitted=np.array([adm]),
                             stops=starts[-1:, :2].copy())

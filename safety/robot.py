@@ -2,7 +2,7 @@
 
 State ``s = (x, y, vx, vy)``, control ``u = (ux, uy)`` an acceleration with
 ``|u| <= a_max``. Controls are held over a period ``dt`` (zero-order hold), so
-the exact step is (SPEC §3.1)
+the exact step is (docs/contract.md §3.1)
 
 .. math::  p' = p + v\\,dt + u\\,dt^2/2, \\qquad v' = v + u\\,dt .
 """
@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as V
 from . import limits as LIM
@@ -21,7 +22,7 @@ from .errors import InvalidInputError
 __all__ = ["PointMass", "zoh_step"]
 
 #: A velocity that cancels to within this share of the magnitudes that made it
-#: is set to exactly zero, so that a brake lands *exactly* at rest (SPEC §4)
+#: is set to exactly zero, so that a brake lands *exactly* at rest (docs/contract.md §4)
 #: whatever the rounding of ``v - (|v|/dt)(v/|v|) dt``. See docs/choices.md.
 REST_SNAP = 1e-12
 
@@ -31,14 +32,17 @@ REST_SNAP = 1e-12
 BOUND_RTOL = 1e-9
 
 
-def zoh_step(p: np.ndarray, v: np.ndarray, u: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Vectorised exact step of eq. (4): arrays of shape (n, 2) for p, v and u.
+def zoh_step(p: NDArray[np.float64], v: NDArray[np.float64], u: NDArray[np.float64],
+             dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Vectorised exact step of eq. (4) of the paper: arrays of shape (n, 2) for positions ``p`` [m],
+    velocities ``v`` [m/s] and controls ``u`` [m/s^2], over one period ``dt`` [s].
 
     ``p' = p + v dt + u dt^2/2`` and ``v' = v + u dt``, with ``v'`` set to exactly
     zero when ``|v'| <= REST_SNAP (|v| + |u| dt)`` (a stop, up to rounding).
     This one function is the dynamics for :meth:`PointMass.step` and for the
     maneuver sets, so a maneuver's tail from ``step(s, u)`` is bit-identical to
-    the rest of the maneuver from ``s``.
+    the rest of the maneuver from ``s``. No validation (a hot path): the caller passes float arrays
+    of matching shapes; returns new arrays ``(p', v')``.
     """
     p2 = p + v * dt + 0.5 * u * dt * dt
     v2 = v + u * dt
@@ -52,7 +56,12 @@ def zoh_step(p: np.ndarray, v: np.ndarray, u: np.ndarray, dt: float) -> tuple[np
 @dataclass(frozen=True)
 class PointMass:
     """Disk robot of ``radius`` [m] with ``|u| <= a_max`` [m/s^2], period ``dt`` [s],
-    and an optional speed cap ``v_max`` [m/s] (``None``: no cap)."""
+    and an optional speed cap ``v_max`` [m/s] (``None``: no cap): robot A of the paper (§IV.1,
+    eq. 4; docs/contract.md §3.1), point mass, non-dissipative, zero-order-hold controls.
+
+    Raises :class:`InvalidInputError` for a parameter that is not a finite real number in the
+    valid range (:mod:`safety.limits`: ``radius``, ``a_max``, ``v_max`` > 0 and bounded,
+    ``MIN_DT <= dt <= MAX_DT``)."""
 
     radius: float
     a_max: float
@@ -69,9 +78,10 @@ class PointMass:
 
     # -- validation -------------------------------------------------------
     @staticmethod
-    def state(state: object, field: str = "state") -> np.ndarray:
-        """``state`` as a read-only float array of shape (4,), validated: finite real numbers, the
-        position within ``MAX_COORDINATE`` and the speed within ``MAX_SPEED`` (:mod:`safety.limits`)."""
+    def state(state: ArrayLike, field: str = "state") -> NDArray[np.float64]:
+        """``state = (x, y, vx, vy)`` [m, m/s] as a read-only float array of shape (4,), validated:
+        finite real numbers, the position within ``MAX_COORDINATE`` and the speed within ``MAX_SPEED``
+        (:mod:`safety.limits`). Raises :class:`InvalidInputError` naming ``field`` otherwise."""
         s = V.array(field, state, (4,))
         x, y, vx, vy = (float(c) for c in s)
         if not (abs(x) <= LIM.MAX_COORDINATE and abs(y) <= LIM.MAX_COORDINATE):
@@ -83,23 +93,29 @@ class PointMass:
         return s
 
     @staticmethod
-    def control(control: object, field: str = "control") -> np.ndarray:
-        """``control`` as a read-only float array of shape (2,), validated (shape, finiteness)."""
+    def control(control: ArrayLike, field: str = "control") -> NDArray[np.float64]:
+        """``control = (ux, uy)`` [m/s^2] as a read-only float array of shape (2,), validated (shape,
+        finiteness; not the bound ``|u| <= a_max``, see :meth:`control_ok`). Raises
+        :class:`InvalidInputError` naming ``field`` otherwise."""
         return V.array(field, control, (2,))
 
-    def control_ok(self, control: np.ndarray) -> bool:
-        """``|u| <= a_max`` up to :data:`BOUND_RTOL`."""
+    def control_ok(self, control: NDArray[np.float64]) -> bool:
+        """``|u| <= a_max`` [m/s^2] up to the relative slack :data:`BOUND_RTOL` (``control`` already
+        validated, shape (2,)); never raises."""
         return bool(np.hypot(control[0], control[1]) <= self.a_max * (1.0 + BOUND_RTOL))
 
     def speed_ok(self, speed: float) -> bool:
-        """``|v| <= v_max`` up to :data:`BOUND_RTOL` (always true without a cap)."""
+        """``|v| <= v_max`` for a ``speed`` [m/s], up to the relative slack :data:`BOUND_RTOL` (always
+        true without a cap); never raises."""
         return self.v_max is None or speed <= self.v_max * (1.0 + BOUND_RTOL)
 
     # -- dynamics ---------------------------------------------------------
-    def step(self, state: object, control: object) -> np.ndarray:
-        """Exact zero-order-hold step of eq. (4) over one period ``dt``.
+    def step(self, state: ArrayLike, control: ArrayLike) -> NDArray[np.float64]:
+        """The state (4,) one period ``dt`` after ``state`` under ``control``: the exact
+        zero-order-hold step of eq. (4) of the paper (:func:`zoh_step`; docs/contract.md §3.1).
 
-        Raises :class:`InvalidInputError` if ``|control| > a_max``.
+        Raises :class:`InvalidInputError` for a malformed or out-of-range state or control, or if
+        ``|control| > a_max``.
         """
         s = self.state(state)
         u = self.control(control)
@@ -109,7 +125,8 @@ class PointMass:
         return np.concatenate([p[0], v[0]])
 
     def to_dict(self) -> dict:
-        """``{"radius", "a_max", "dt", "v_max"}`` (``v_max`` None without a cap); see :meth:`from_dict`."""
+        """``{"radius", "a_max", "dt", "v_max"}`` in m, m/s^2, s, m/s (``v_max`` None without a cap),
+        JSON-ready; see :meth:`from_dict`."""
         return {"radius": self.radius, "a_max": self.a_max, "dt": self.dt, "v_max": self.v_max}
 
     @classmethod

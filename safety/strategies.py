@@ -1,4 +1,4 @@
-"""Hypothesis strategies for worlds, robots, states and controls (SPEC §1.2).
+"""Hypothesis strategies for worlds, robots, states and controls (docs/contract.md §1, item 2).
 
 The project's own property tests use exactly these; users import them to test
 their own controllers, e.g.::
@@ -18,8 +18,11 @@ obstacles and walls; obstacle speeds are at most ``max_speed``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 try:
     from hypothesis import strategies as st
 except ModuleNotFoundError as _e:   # pragma: no cover - depends on the environment
@@ -30,7 +33,7 @@ from . import _validate as V
 from .checker import ICSChecker
 from .errors import InvalidInputError
 from .robot import PointMass
-from .world import LinearPrediction, PeriodicPrediction, SampledPrediction, WorldModel, Workspace
+from .world import LinearPrediction, PeriodicPrediction, Prediction, SampledPrediction, WorldModel, Workspace
 
 __all__ = ["robots", "workspaces", "linear_predictions", "sampled_predictions", "periodic_predictions",
            "predictions", "worlds", "states", "non_ics_states", "controls", "data"]
@@ -49,9 +52,9 @@ def _range(name: str, lo: float, hi: float, *, positive: bool = False) -> tuple[
     return lo, hi
 
 
-def _region(region: object) -> Region:
+def _region(region: Any) -> Region:
     try:
-        x0, y0, x1, y1 = (V.real("region", v) for v in region)  # type: ignore[union-attr]
+        x0, y0, x1, y1 = (V.real("region", v) for v in region)
     except (TypeError, ValueError):
         raise InvalidInputError("region", region, "(xmin, ymin, xmax, ymax)") from None
     if not (x1 > x0 and y1 > y0):
@@ -66,12 +69,15 @@ def _fl(lo: float, hi: float) -> st.SearchStrategy[float]:
 def robots(radius: tuple[float, float] = (0.2, 1.0), a_max: tuple[float, float] = (0.5, 5.0),
            dt: tuple[float, float] = (0.05, 0.25), v_max: tuple[float, float] | None = (1.0, 8.0),
            allow_no_cap: bool = True) -> st.SearchStrategy[PointMass]:
-    """Point-mass robots with parameters in the given ranges (``v_max=None``: never capped)."""
+    """Point-mass robots with parameters drawn from the given ``(low, high)`` ranges (radius [m],
+    ``a_max`` [m/s^2], ``dt`` [s], ``v_max`` [m/s]; ``v_max=None``: never capped, ``allow_no_cap``:
+    sometimes uncapped). Raises :class:`InvalidInputError` for a range that is not two positive
+    finite numbers with ``low <= high``."""
     r = _range("radius", *radius, positive=True)
     a = _range("a_max", *a_max, positive=True)
     d = _range("dt", *dt, positive=True)
     if v_max is None:
-        cap = st.none()
+        cap: st.SearchStrategy[float | None] = st.none()
     else:
         vm = _range("v_max", *v_max, positive=True)
         cap = (st.none() | _fl(*vm)) if allow_no_cap else _fl(*vm)
@@ -79,7 +85,8 @@ def robots(radius: tuple[float, float] = (0.2, 1.0), a_max: tuple[float, float] 
 
 
 def workspaces(region: object = DEFAULT_REGION, allow_none: bool = True) -> st.SearchStrategy[Workspace | None]:
-    """The region itself as a closed workspace, or (``allow_none``) the unbounded plane."""
+    """The region ``(xmin, ymin, xmax, ymax)`` [m] itself as a closed workspace, or (``allow_none``)
+    the unbounded plane. Raises :class:`InvalidInputError` for a malformed region."""
     x0, y0, x1, y1 = _region(region)
     ws = st.just(Workspace(x0, y0, x1, y1))
     return (st.none() | ws) if allow_none else ws
@@ -100,7 +107,8 @@ def _radii(radius: tuple[float, float]) -> st.SearchStrategy[float]:
 
 def linear_predictions(region: object = DEFAULT_REGION, max_speed: float = 5.0,
                        radius: tuple[float, float] = (0.3, 2.0)) -> st.SearchStrategy[LinearPrediction]:
-    """Obstacles in constant linear motion starting inside ``region``."""
+    """Obstacles in constant linear motion starting inside ``region`` [m], at speeds up to
+    ``max_speed`` [m/s], radii in ``radius`` [m]. Raises :class:`InvalidInputError` for a bad argument."""
     reg = _region(region)
     vmax = V.real("max_speed", max_speed, nonnegative=True)
     return st.builds(LinearPrediction, _points(reg), _velocities(vmax), _radii(radius))
@@ -111,7 +119,9 @@ def sampled_predictions(region: object = DEFAULT_REGION, max_speed: float = 5.0,
                         horizon: tuple[float, float] = (0.2, 5.0)) -> st.SearchStrategy[SampledPrediction]:
     """Piecewise-linear known motion up to a horizon ``t_F``, then a linear tail.
 
-    Each segment's speed is at most ``max_speed``; sample times are random.
+    Each segment's speed is at most ``max_speed`` [m/s]; sample times are random, up to
+    ``max_samples`` of them, with ``t_F`` [s] drawn from ``horizon``. Raises
+    :class:`InvalidInputError` for a bad argument.
     """
     reg = _region(region)
     vmax = V.real("max_speed", max_speed, nonnegative=True)
@@ -119,7 +129,7 @@ def sampled_predictions(region: object = DEFAULT_REGION, max_speed: float = 5.0,
     hz = _range("horizon", *horizon, positive=True)
 
     @st.composite
-    def build(draw):
+    def build(draw: st.DrawFn) -> SampledPrediction:
         n = draw(st.integers(2, ns))
         tf = draw(_fl(*hz))
         cuts = sorted(set(draw(st.lists(_fl(0.0, 1.0), min_size=n - 2, max_size=n - 2))))
@@ -140,7 +150,9 @@ def sampled_predictions(region: object = DEFAULT_REGION, max_speed: float = 5.0,
 def periodic_predictions(region: object = DEFAULT_REGION, max_speed: float = 5.0,
                          radius: tuple[float, float] = (0.3, 2.0),
                          max_vertices: int = 6) -> st.SearchStrategy[PeriodicPrediction]:
-    """Closed polyline paths inside ``region`` travelled at constant speed (full knowledge)."""
+    """Closed polyline paths (2 to ``max_vertices`` vertices) inside ``region`` [m] travelled at a
+    constant speed up to ``max_speed`` [m/s] (full knowledge). Raises :class:`InvalidInputError` for
+    a bad argument."""
     reg = _region(region)
     vmax = V.real("max_speed", max_speed, nonnegative=True)
     nv = V.integer("max_vertices", max_vertices, minimum=2)
@@ -150,14 +162,16 @@ def periodic_predictions(region: object = DEFAULT_REGION, max_speed: float = 5.0
 
 
 def predictions(region: object = DEFAULT_REGION, max_speed: float = 5.0, kinds: tuple[str, ...] = KINDS,
-                radius: tuple[float, float] = (0.3, 2.0)):
-    """Any of the prediction kinds named in ``kinds``."""
+                radius: tuple[float, float] = (0.3, 2.0)) -> st.SearchStrategy[Prediction]:
+    """Any of the prediction kinds named in ``kinds`` (``"linear"``, ``"sampled"``, ``"periodic"``).
+    Raises :class:`InvalidInputError` for an unknown or empty ``kinds`` or another bad argument."""
     for k in kinds:
         if k not in KINDS:
             raise InvalidInputError("kinds", kinds, f"a tuple drawn from {KINDS}")
     if not kinds:
         raise InvalidInputError("kinds", kinds, "at least one kind")
-    table = {"linear": linear_predictions, "sampled": sampled_predictions, "periodic": periodic_predictions}
+    table: dict[str, Callable[..., st.SearchStrategy[Prediction]]] = {
+        "linear": linear_predictions, "sampled": sampled_predictions, "periodic": periodic_predictions}
     return st.one_of([table[k](region, max_speed, radius) for k in kinds])
 
 
@@ -165,7 +179,7 @@ def worlds(region: object = DEFAULT_REGION, max_obstacles: int = 4, max_speed: f
            kinds: tuple[str, ...] = KINDS, walls: bool | None = None,
            radius: tuple[float, float] = (0.3, 2.0)) -> st.SearchStrategy[WorldModel]:
     """World models of up to ``max_obstacles`` predictions; ``walls`` True/False forces the
-    workspace on/off (``None``: either)."""
+    workspace on/off (``None``: either). Raises :class:`InvalidInputError` for a bad argument."""
     reg = _region(region)
     n = V.integer("max_obstacles", max_obstacles, minimum=0)
     obs = st.lists(predictions(reg, max_speed, kinds, radius), max_size=n)
@@ -179,11 +193,12 @@ def worlds(region: object = DEFAULT_REGION, max_obstacles: int = 4, max_speed: f
 
 
 def states(robot: PointMass, world: WorldModel, region: object | None = None,
-           near_obstacles: bool = True) -> st.SearchStrategy[np.ndarray]:
-    """States ``(x, y, vx, vy)`` with ``|v| <= v_max`` (or <= 8 m/s uncapped).
+           near_obstacles: bool = True) -> st.SearchStrategy[NDArray[np.float64]]:
+    """States ``(x, y, vx, vy)`` [m, m/s] with ``|v| <= v_max`` (or <= 8 m/s uncapped).
 
     Positions are inside the workspace (or ``region``); with ``near_obstacles``
-    half of them are drawn within a few metres of an obstacle's current centre.
+    half of them are drawn within a few metres of an obstacle's current centre. Raises
+    :class:`InvalidInputError` for a robot or world of the wrong type or a malformed region.
     """
     if not isinstance(robot, PointMass):
         raise InvalidInputError("robot", robot, "a PointMass")
@@ -205,15 +220,17 @@ def states(robot: PointMass, world: WorldModel, region: object | None = None,
     return st.builds(lambda p, v: np.array([p[0], p[1], v[0], v[1]]), pos, _velocities(vcap))
 
 
-def non_ics_states(checker: ICSChecker, world: WorldModel, **kw) -> st.SearchStrategy[np.ndarray]:
-    """:func:`states` outside ICS_E under ``world`` (filtered with ``checker``)."""
+def non_ics_states(checker: ICSChecker, world: WorldModel, **kw: Any) -> st.SearchStrategy[NDArray[np.float64]]:
+    """:func:`states` outside ICS_E under ``world`` (filtered with :meth:`ICSChecker.check`; ``kw`` as
+    for :func:`states`). Raises :class:`InvalidInputError` for a checker of the wrong type."""
     if not isinstance(checker, ICSChecker):
         raise InvalidInputError("checker", checker, "an ICSChecker")
     return states(checker.robot, world, **kw).filter(lambda s: not checker.check(s, world).is_ics)
 
 
-def controls(robot: PointMass) -> st.SearchStrategy[np.ndarray]:
-    """Controls with ``|u| <= a_max`` (the boundary included)."""
+def controls(robot: PointMass) -> st.SearchStrategy[NDArray[np.float64]]:
+    """Controls ``(ux, uy)`` [m/s^2] with ``|u| <= a_max`` (the boundary included). Raises
+    :class:`InvalidInputError` for a robot that is not a :class:`PointMass`."""
     if not isinstance(robot, PointMass):
         raise InvalidInputError("robot", robot, "a PointMass")
     return st.builds(lambda r, a: np.array([r * math.cos(a), r * math.sin(a)]),

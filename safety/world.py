@@ -1,14 +1,14 @@
-"""Workspace, obstacle predictions and the world model (SPEC §3.2-3.3).
+"""Workspace, obstacle predictions and the world model (docs/contract.md §3.2-3.3).
 
 A scheme never sees the truth, only a *world model* made at decision time
 ``t0``: for each obstacle disk ``B_i`` (radius ``r_i``) a prediction
 ``b_i(t)`` of its centre for **every** ``t >= 0`` (time relative to ``t0``)
 and an upper bound ``w_i`` on its speed, so that ``|b_i(t) - b_i(t')| <= w_i |t - t'|``.
 
-A prediction's contract (STYLE §2) is four things: :meth:`Prediction.positions`,
-:attr:`Prediction.speed_bound`, :meth:`Prediction.trace_distances` (the exact
-distance from points to the set ``{ b(t) : t >= t_start }``, used for the rest
-phase of a braking maneuver, SPEC §5.2) and :meth:`Prediction.shifted` (the same
+A prediction's contract is small, and everything else is derived from it: four things,
+:meth:`Prediction.positions`, :attr:`Prediction.speed_bound`, :meth:`Prediction.trace_distances`
+(the exact distance from points to the set ``{ b(t) : t >= t_start }``, used for the rest phase
+of a braking maneuver, docs/contract.md §5, item 2) and :meth:`Prediction.shifted` (the same
 motion seen from ``t0 + dt``: this is what makes a model *time-consistent*).
 """
 
@@ -20,8 +20,11 @@ import math
 import struct
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from . import _validate as V
 from . import limits as LIM
@@ -40,7 +43,11 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Workspace:
-    """Closed axis-aligned rectangle; the robot disk must stay inside (walls are static obstacles)."""
+    """Closed axis-aligned rectangle ``[xmin, xmax] x [ymin, ymax]`` [m]; the robot disk must stay
+    inside (walls are static obstacles; docs/contract.md §3.2, the paper's 100 m x 100 m workspace).
+
+    Raises :class:`InvalidInputError` for a bound that is not a finite number within
+    ``MAX_COORDINATE``, or unless ``xmax > xmin`` and ``ymax > ymin``."""
 
     xmin: float
     ymin: float
@@ -61,7 +68,8 @@ class Workspace:
 
     @classmethod
     def from_dict(cls, d: object) -> "Workspace":
-        """Inverse of :meth:`to_dict` (exactly those keys)."""
+        """Inverse of :meth:`to_dict`: a dict with exactly those keys (raises
+        :class:`InvalidInputError` naming the field otherwise)."""
         _keys("world.workspace", d, {"xmin", "ymin", "xmax", "ymax"})
         return cls(d["xmin"], d["ymin"], d["xmax"], d["ymax"])  # type: ignore[index]
 
@@ -120,22 +128,28 @@ def _point_ray_distances(points: np.ndarray, origins: np.ndarray, velocity: np.n
 
 
 class Prediction(ABC):
-    """A predicted obstacle disk: centre ``b(t)`` for all ``t >= 0``, radius, speed bound."""
+    """A predicted obstacle disk: centre ``b(t)`` [m] for all ``t >= 0`` [s, from the model's time
+    origin], ``radius`` [m], speed bound ``w`` [m/s] (docs/contract.md §3.3; the paper's world model,
+    Fig. 5). Subclasses implement the contract in the module docstring; :class:`WorldModel` and the
+    checker accept any subclass, certificates only the three built-in kinds."""
 
     radius: float
 
     @property
     @abstractmethod
     def speed_bound(self) -> float:
-        """``w``: an upper bound on ``|db/dt|`` for all ``t >= 0`` (a Lipschitz constant of ``b``)."""
+        """``w`` [m/s]: an upper bound on ``|db/dt|`` for all ``t >= 0`` (a Lipschitz constant of ``b``,
+        used by the moving-phase bound of docs/contract.md §5)."""
 
     @abstractmethod
-    def positions(self, times: np.ndarray) -> np.ndarray:
-        """Centres ``b(t)`` at ``times`` (shape (n,), each ``>= 0``): shape (n, 2)."""
+    def positions(self, times: ArrayLike) -> NDArray[np.float64]:
+        """Centres ``b(t)`` [m] at ``times`` [s] (shape (n,), each ``>= 0``): shape (n, 2). No
+        validation (a hot path of the checker)."""
 
     @abstractmethod
-    def trace_distances(self, points: np.ndarray, t_start: np.ndarray) -> np.ndarray:
-        """Exact ``inf_{t >= t_start[k]} |points[k] - b(t)|`` for each k (shapes (n, 2), (n,))."""
+    def trace_distances(self, points: ArrayLike, t_start: ArrayLike) -> NDArray[np.float64]:
+        """Exact ``inf_{t >= t_start[k]} |points[k] - b(t)|`` [m] for each k (shapes (n, 2), (n,)): the
+        rest-phase distance of docs/contract.md §5, item 2 (T2 in proofs/THEOREMS.md). No validation."""
 
     def trace_pieces(self) -> tuple | None:
         """The trace as data for the fast engine: ``(ta, tb, a, b, ray_t, ray_o, ray_v)`` meaning
@@ -146,23 +160,25 @@ class Prediction(ABC):
 
     @abstractmethod
     def shifted(self, dt: float) -> "Prediction":
-        """The same motion with time origin moved to ``dt``: ``b'(t) = b(t + dt)``."""
+        """The same motion with time origin moved to ``dt`` [s]: ``b'(t) = b(t + dt)`` (what makes a
+        model time-consistent, docs/contract.md §6). Raises :class:`InvalidInputError` unless
+        ``0 <= dt <= MAX_TIME``."""
 
     @abstractmethod
     def to_dict(self) -> dict:
         """JSON-ready description, with a ``kind`` key (see :func:`prediction_from_dict`)."""
 
     def speed_bound_from(self, t0: float) -> float:
-        """A bound on the speed for ``t >= t0`` (never above :attr:`speed_bound`): what the model
-        shifted to ``t0`` bounds. Default: :attr:`speed_bound`."""
+        """A bound [m/s] on the speed for ``t >= t0`` [s] (never above :attr:`speed_bound`): what the
+        model shifted to ``t0`` bounds. Default: :attr:`speed_bound`."""
         return self.speed_bound
 
-    def position(self, t: float) -> np.ndarray:
-        """The centre ``b(t)`` at one time ``t >= 0``, shape (2,)."""
+    def position(self, t: float) -> NDArray[np.float64]:
+        """The centre ``b(t)`` [m] at one time ``t >= 0`` [s], shape (2,) (:meth:`positions` at one time)."""
         return self.positions(np.array([float(t)]))[0]
 
-    def breakpoints(self, t_a: float, t_b: float) -> np.ndarray | None:
-        """Times in ``(t_a, t_b)`` where the (piecewise-linear) motion changes velocity, sorted;
+    def breakpoints(self, t_a: float, t_b: float) -> NDArray[np.float64] | None:
+        """Times [s] in ``(t_a, t_b)`` where the (piecewise-linear) motion changes velocity, sorted;
         ``None`` if the motion is not piecewise linear (then :mod:`safety.exact` cannot be used)."""
         return None
 
@@ -172,45 +188,54 @@ class LinearPrediction(Prediction):
     """Constant linear motion ``b(t) = position + velocity * t``; ``w = |velocity|``.
 
     ``position`` [m] at the model's time origin (stored as :attr:`position0`; :meth:`position`
-    evaluates ``b(t)``), ``velocity`` [m/s], ``radius`` [m].
+    evaluates ``b(t)``), ``velocity`` [m/s], ``radius`` [m]. Raises :class:`InvalidInputError` for a
+    malformed or out-of-range position, velocity or radius.
     """
 
     position0: np.ndarray
     velocity: np.ndarray
     radius: float
 
-    def __init__(self, position: object, velocity: object, radius: float):
+    def __init__(self, position: ArrayLike, velocity: ArrayLike, radius: float):
         object.__setattr__(self, "position0", V.array("prediction.position", position, (2,), maximum=LIM.MAX_COORDINATE))
         object.__setattr__(self, "velocity", _velocity("prediction.velocity", velocity))
         object.__setattr__(self, "radius", _radius(radius))
 
     @property
-    def start(self) -> np.ndarray:
-        """``b(0)``, the ``position`` argument (an alias of :attr:`position0`)."""
+    def start(self) -> NDArray[np.float64]:
+        """``b(0)`` [m], the ``position`` argument (an alias of :attr:`position0`)."""
         return self.position0
 
     @property
     def speed_bound(self) -> float:
+        """See :attr:`Prediction.speed_bound`: ``|velocity|`` [m/s], exact."""
         return float(math.hypot(self.velocity[0], self.velocity[1]))
 
-    def positions(self, times: np.ndarray) -> np.ndarray:
+    def positions(self, times: ArrayLike) -> NDArray[np.float64]:
+        """See :meth:`Prediction.positions`: ``position + velocity * t``."""
         t = np.asarray(times, dtype=float)
         return self.position0[None, :] + t[:, None] * self.velocity[None, :]
 
-    def trace_distances(self, points: np.ndarray, t_start: np.ndarray) -> np.ndarray:
+    def trace_distances(self, points: ArrayLike, t_start: ArrayLike) -> NDArray[np.float64]:
+        """See :meth:`Prediction.trace_distances`: the distance to the ray ``b(t_start) + velocity s``,
+        ``s >= 0`` (closed form)."""
         return _point_ray_distances(np.asarray(points, float), self.positions(t_start), self.velocity)
 
-    def breakpoints(self, t_a: float, t_b: float) -> np.ndarray:
+    def breakpoints(self, t_a: float, t_b: float) -> NDArray[np.float64]:
+        """See :meth:`Prediction.breakpoints`: none (the velocity never changes), an empty array."""
         return np.zeros(0)
 
     def trace_pieces(self) -> tuple:
+        """See :meth:`Prediction.trace_pieces`: no segments, the ray from ``position`` at ``t = 0``."""
         e = np.zeros(0)
         return (e, e, np.zeros((0, 2)), np.zeros((0, 2)), 0.0, self.position0, self.velocity)
 
     def shifted(self, dt: float) -> "LinearPrediction":
+        """See :meth:`Prediction.shifted`: the start moves to ``position + velocity * dt``."""
         return LinearPrediction(self.position0 + _shift(dt) * self.velocity, self.velocity, self.radius)
 
     def to_dict(self) -> dict:
+        """See :meth:`Prediction.to_dict`: ``{"kind": "linear", "position", "velocity", "radius"}``."""
         return {"kind": "linear", "position": self.position0.tolist(), "velocity": self.velocity.tolist(),
                 "radius": self.radius}
 
@@ -219,12 +244,16 @@ class LinearPrediction(Prediction):
 class SampledPrediction(Prediction):
     """Known samples ``(times[i], positions[i])`` joined by straight segments
     (piecewise-linear interpolation), then constant linear motion forever with
-    ``tail_velocity`` from the last sample (SPEC §3.3, paper Fig. 5).
+    ``tail_velocity`` from the last sample (docs/contract.md §3.3, paper Fig. 5).
 
     ``times`` start at 0 and strictly increase; the last one is the knowledge
     horizon ``t_F``. ``tail_velocity`` defaults to the velocity of the last
     segment (the velocity at ``t_F``); with a single sample it is required.
-    ``w`` = the largest segment speed or the tail speed.
+    ``w`` = the largest segment speed or the tail speed. Units: s, m, m/s.
+
+    Raises :class:`InvalidInputError` for times that do not start at 0 or do not strictly
+    increase, a row count that differs from the times', a missing ``tail_velocity`` with one sample,
+    or any number or segment speed outside the valid range (:mod:`safety.limits`).
     """
 
     times: np.ndarray
@@ -232,7 +261,8 @@ class SampledPrediction(Prediction):
     radius: float
     tail_velocity: np.ndarray
 
-    def __init__(self, times: object, positions: object, radius: float, tail_velocity: object | None = None):
+    def __init__(self, times: ArrayLike, positions: ArrayLike, radius: float,
+                 tail_velocity: ArrayLike | None = None):
         if hasattr(times, "__len__") and len(times) > LIM.MAX_SAMPLES:  # type: ignore[arg-type]
             raise InvalidInputError("prediction.times", f"{len(times)} samples", f"at most {LIM.MAX_SAMPLES} samples")  # type: ignore[arg-type]
         t = V.array("prediction.times", times, (None,), maximum=LIM.MAX_TIME)
@@ -265,7 +295,8 @@ class SampledPrediction(Prediction):
         object.__setattr__(self, "_w", w)
 
     def speed_bound_from(self, t0: float) -> float:
-        """The tail speed and the speeds of the segments still ahead at ``t0`` (ending after it)."""
+        """See :meth:`Prediction.speed_bound_from`: the largest of the tail speed and the speeds of the
+        segments still ahead at ``t0`` (ending after it) [m/s]."""
         t = self.times
         if t.shape[0] < 2 or t0 < t[1]:
             return self.speed_bound          # every segment is still ahead
@@ -281,14 +312,17 @@ class SampledPrediction(Prediction):
 
     @property
     def horizon(self) -> float:
-        """``t_F``: the time of the last known sample."""
+        """``t_F`` [s]: the time of the last known sample (the knowledge horizon)."""
         return float(self.times[-1])
 
     @property
     def speed_bound(self) -> float:
+        """See :attr:`Prediction.speed_bound`: the largest segment speed or the tail speed [m/s]."""
         return self._w  # type: ignore[attr-defined]
 
-    def positions(self, times: np.ndarray) -> np.ndarray:
+    def positions(self, times: ArrayLike) -> NDArray[np.float64]:
+        """See :meth:`Prediction.positions`: ``numpy.interp`` between the samples up to ``t_F``, then
+        ``samples[-1] + tail_velocity (t - t_F)``."""
         t = np.asarray(times, dtype=float)
         tf = self.times[-1]
         out = np.empty((t.shape[0], 2))
@@ -299,7 +333,9 @@ class SampledPrediction(Prediction):
             out[late] = self.samples[-1] + (t[late] - tf)[:, None] * self.tail_velocity[None, :]
         return out
 
-    def trace_distances(self, points: np.ndarray, t_start: np.ndarray) -> np.ndarray:
+    def trace_distances(self, points: ArrayLike, t_start: ArrayLike) -> NDArray[np.float64]:
+        """See :meth:`Prediction.trace_distances`: the least of the distances to the known segments
+        still ahead (each clipped to start at ``t_start``) and to the tail ray."""
         pts = np.asarray(points, float)
         ts = np.asarray(t_start, float)
         tf = self.times[-1]
@@ -324,15 +360,19 @@ class SampledPrediction(Prediction):
                 d = np.minimum(d, dseg.min(axis=1))
         return d
 
-    def breakpoints(self, t_a: float, t_b: float) -> np.ndarray:
+    def breakpoints(self, t_a: float, t_b: float) -> NDArray[np.float64]:
+        """See :meth:`Prediction.breakpoints`: the sample times strictly inside ``(t_a, t_b)``."""
         t = self.times
         return t[(t > t_a) & (t < t_b)].copy()
 
     def trace_pieces(self) -> tuple:
+        """See :meth:`Prediction.trace_pieces`: the known segments, then the tail ray from ``t_F``."""
         t, p = self.times, self.samples
         return (t[:-1], t[1:], p[:-1], p[1:], float(t[-1]), p[-1], self.tail_velocity)
 
     def shifted(self, dt: float) -> "SampledPrediction":
+        """See :meth:`Prediction.shifted`: the samples after ``dt``, re-based, with ``b(dt)`` as the
+        first one (the horizon shrinks by ``dt``; knots closer than rounding are merged)."""
         dt = _shift(dt)
         keep = self.times > dt
         times = np.concatenate([[0.0], self.times[keep] - dt])
@@ -366,6 +406,8 @@ class SampledPrediction(Prediction):
         return new
 
     def to_dict(self) -> dict:
+        """See :meth:`Prediction.to_dict`: ``{"kind": "sampled", "times", "positions", "radius",
+        "tail_velocity"}``."""
         return {"kind": "sampled", "times": self.times.tolist(), "positions": self.samples.tolist(),
                 "radius": self.radius, "tail_velocity": self.tail_velocity.tolist()}
 
@@ -378,14 +420,20 @@ class PeriodicPrediction(Prediction):
     first is implied); ``phase`` is the arc length along the path at ``t = 0``.
     ``b(t)`` is the point at arc length ``(phase + speed t) mod length``; ``w = speed``.
     Its trace from any time on is the whole closed path (or one point if ``speed == 0``).
+    Units: m, m/s, m (``phase``, taken modulo the path length).
+
+    Raises :class:`InvalidInputError` for fewer than 2 vertices, a path of zero length, or any
+    number outside the valid range (:mod:`safety.limits`).
     """
 
     vertices: np.ndarray
     speed: float
     radius: float
     phase: float = 0.0
+    if TYPE_CHECKING:   # set in __init__ (not a dataclass field: it would change the repr)
+        length: float = field(init=False)
 
-    def __init__(self, vertices: object, speed: float, radius: float, phase: float = 0.0):
+    def __init__(self, vertices: ArrayLike, speed: float, radius: float, phase: float = 0.0):
         if hasattr(vertices, "__len__") and len(vertices) > LIM.MAX_SAMPLES:  # type: ignore[arg-type]
             raise InvalidInputError("prediction.vertices", f"{len(vertices)} vertices", f"at most {LIM.MAX_SAMPLES} vertices")  # type: ignore[arg-type]
         v = V.array("prediction.vertices", vertices, (None, 2), maximum=LIM.MAX_COORDINATE)
@@ -410,21 +458,26 @@ class PeriodicPrediction(Prediction):
 
     @property
     def speed_bound(self) -> float:
+        """See :attr:`Prediction.speed_bound`: ``speed`` [m/s], exact."""
         return self.speed
 
-    def arc_points(self, s: np.ndarray) -> np.ndarray:
-        """Points at arc lengths ``s`` (any real; taken modulo the length)."""
-        s = np.mod(np.asarray(s, float), self.length)
+    def arc_points(self, s: ArrayLike) -> NDArray[np.float64]:
+        """Points [m] at arc lengths ``s`` [m] along the closed path (any real; taken modulo the
+        length), shape (n, 2). No validation."""
+        arc = np.mod(np.asarray(s, float), self.length)
         cum = self._cum  # type: ignore[attr-defined]
-        out = np.empty((s.shape[0], 2))
-        out[:, 0] = np.interp(s, cum, self._closed[:, 0])  # type: ignore[attr-defined]
-        out[:, 1] = np.interp(s, cum, self._closed[:, 1])  # type: ignore[attr-defined]
+        out = np.empty((arc.shape[0], 2))
+        out[:, 0] = np.interp(arc, cum, self._closed[:, 0])  # type: ignore[attr-defined]
+        out[:, 1] = np.interp(arc, cum, self._closed[:, 1])  # type: ignore[attr-defined]
         return out
 
-    def positions(self, times: np.ndarray) -> np.ndarray:
+    def positions(self, times: ArrayLike) -> NDArray[np.float64]:
+        """See :meth:`Prediction.positions`: the points at arc length ``phase + speed t``."""
         return self.arc_points(self.phase + self.speed * np.asarray(times, float))
 
-    def trace_distances(self, points: np.ndarray, t_start: np.ndarray) -> np.ndarray:
+    def trace_distances(self, points: ArrayLike, t_start: ArrayLike) -> NDArray[np.float64]:
+        """See :meth:`Prediction.trace_distances`: the distance to the whole closed path, whatever
+        ``t_start`` (to the one point ``b(0)`` when ``speed == 0``)."""
         pts = np.asarray(points, float)
         if self.speed == 0.0:
             q = pts - self.positions(np.zeros(1))
@@ -432,7 +485,9 @@ class PeriodicPrediction(Prediction):
         c = self._closed  # type: ignore[attr-defined]
         return _point_segment_distances(pts, c[:-1], c[1:]).min(axis=1)
 
-    def breakpoints(self, t_a: float, t_b: float) -> np.ndarray:
+    def breakpoints(self, t_a: float, t_b: float) -> NDArray[np.float64]:
+        """See :meth:`Prediction.breakpoints`: the times the centre passes a vertex in ``(t_a, t_b)``
+        (none when ``speed == 0``)."""
         if self.speed == 0.0 or not t_b > t_a:
             return np.zeros(0)
         cum = self._cum[:-1]  # type: ignore[attr-defined]
@@ -445,6 +500,8 @@ class PeriodicPrediction(Prediction):
         return np.sort((arcs - self.phase) / self.speed)
 
     def trace_pieces(self) -> tuple:
+        """See :meth:`Prediction.trace_pieces`: every edge, always ahead (``ta = -inf``, ``tb = inf``),
+        and a motionless ray; computed once and shared by shifted copies."""
         c = self._closed  # type: ignore[attr-defined]
         if self.speed == 0.0:
             e = np.zeros(0)
@@ -460,6 +517,7 @@ class PeriodicPrediction(Prediction):
         return got
 
     def shifted(self, dt: float) -> "PeriodicPrediction":
+        """See :meth:`Prediction.shifted`: the same path, with ``phase + speed dt`` (mod the length)."""
         dt = _shift(dt)
         # the same validated path (shared read-only arrays); only the phase moves - exactly the
         # value ``PeriodicPrediction(vertices, speed, radius, phase + speed dt)`` would store
@@ -470,6 +528,8 @@ class PeriodicPrediction(Prediction):
         return new
 
     def to_dict(self) -> dict:
+        """See :meth:`Prediction.to_dict`: ``{"kind": "periodic", "vertices", "speed", "radius",
+        "phase"}``."""
         return {"kind": "periodic", "vertices": self.vertices.tolist(), "speed": self.speed,
                 "radius": self.radius, "phase": self.phase}
 
@@ -483,7 +543,9 @@ BUILTIN_KINDS = {"linear": {"kind", "position", "velocity", "radius"},
 
 
 def prediction_from_dict(d: object) -> Prediction:
-    """Inverse of ``Prediction.to_dict`` for the three built-in kinds (exactly their keys)."""
+    """Inverse of ``Prediction.to_dict`` for the three built-in kinds: a dict with a ``kind`` of
+    ``"linear"``, ``"sampled"`` or ``"periodic"`` and exactly that kind's keys. Raises
+    :class:`InvalidInputError` naming the field for anything else or an invalid value."""
     kind = d.get("kind") if isinstance(d, dict) else None
     if not isinstance(kind, str) or kind not in BUILTIN_KINDS:
         raise InvalidInputError("prediction.kind", kind, "one of 'linear', 'sampled', 'periodic'")
@@ -503,7 +565,11 @@ def is_builtin(o: object) -> bool:
 
 @dataclass(frozen=True, eq=False)
 class WorldModel:
-    """The predicted world at decision time: obstacle predictions and a workspace (or ``None``)."""
+    """The predicted world at decision time: obstacle predictions and a workspace (or ``None``, the
+    unbounded plane); docs/contract.md §3.3, the paper's world model (§IV, Fig. 5).
+
+    Raises :class:`InvalidInputError` unless ``obstacles`` is an iterable of :class:`Prediction`
+    (at most ``MAX_OBSTACLES``) and ``workspace`` a :class:`Workspace` or None."""
 
     obstacles: tuple[Prediction, ...]
     workspace: Workspace | None = None
@@ -512,7 +578,8 @@ class WorldModel:
 
     def __init__(self, obstacles: object = (), workspace: Workspace | None = None):
         try:
-            obs = tuple(obstacles)  # type: ignore[arg-type]
+            # any object is taken and checked: a non-iterable raises TypeError here, refused below
+            obs = tuple(cast("Iterable[object]", obstacles))
         except TypeError:
             raise InvalidInputError("world.obstacles", obstacles, "an iterable of Prediction objects") from None
         if len(obs) > LIM.MAX_OBSTACLES:
@@ -527,10 +594,11 @@ class WorldModel:
         object.__setattr__(self, "_digest", [])
         object.__setattr__(self, "_cache", {})  # the fast engine's per-model data (never semantic)
 
-    def centres(self, times: object) -> np.ndarray:
-        """Every obstacle's centre at ``times`` (shape (G,), each >= 0): shape (N, G, 2). The built-in
-        prediction kinds are evaluated in one compiled pass with exactly the values of their
-        ``positions`` (bit for bit); any other kind by its own ``positions``."""
+    def centres(self, times: ArrayLike) -> NDArray[np.float64]:
+        """Every obstacle's centre [m] at ``times`` [s] (shape (G,), each >= 0): shape (N, G, 2). No
+        validation (a hot path). The built-in prediction kinds are evaluated in one compiled pass
+        with exactly the values of their ``positions`` (bit for bit); any other kind by its own
+        ``positions``."""
         t = np.ascontiguousarray(times, dtype=float).reshape(-1)
         if "motion" not in self._cache:
             self._cache["motion"] = _motion(self)
@@ -543,13 +611,15 @@ class WorldModel:
         return np.stack([o.positions(t) for o in self.obstacles])
 
     def shifted(self, dt: float) -> "WorldModel":
-        """The same predicted motion seen from ``t0 + dt`` (a time-consistent next model);
-        ``0 <= dt <= MAX_TIME``."""
+        """The same predicted motion seen from ``t0 + dt`` [s] (a time-consistent next model, as the
+        kernel theorem needs, docs/contract.md §6): every prediction's :meth:`Prediction.shifted`.
+        Raises :class:`InvalidInputError` unless ``0 <= dt <= MAX_TIME``."""
         dt = _shift(dt)
         return WorldModel([o.shifted(dt) for o in self.obstacles], self.workspace)
 
     def to_dict(self) -> dict:
-        """``{"obstacles": [prediction records], "workspace": record or None}`` (JSON-ready)."""
+        """``{"obstacles": [prediction records], "workspace": record or None}`` (JSON-ready, exact:
+        floats round-trip); see :meth:`from_dict`."""
         return {"obstacles": [o.to_dict() for o in self.obstacles],
                 "workspace": None if self.workspace is None else self.workspace.to_dict()}
 
@@ -612,16 +682,15 @@ def _motion(world: "WorldModel") -> tuple | None:
     par = np.zeros((N, 5))
     knots, vals = [], []
     for i, o in enumerate(obs):
-        tp = type(o)
-        if tp is LinearPrediction:
+        if type(o) is LinearPrediction:
             par[i, 1:3], par[i, 3:5] = o.position0, o.velocity
             continue
-        if tp is SampledPrediction:
+        if type(o) is SampledPrediction:
             kind[i] = 1
             par[i, 0], par[i, 1:3], par[i, 3:5] = o.times[-1], o.samples[-1], o.tail_velocity
             knots.append(o.times)
             vals.append(o.samples)
-        elif tp is PeriodicPrediction:
+        elif type(o) is PeriodicPrediction:
             kind[i] = 2
             par[i, :3] = o.phase, o.speed, o.length
             knots.append(o._cum)  # type: ignore[attr-defined]

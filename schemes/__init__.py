@@ -1,4 +1,4 @@
-"""Collision-avoidance schemes behind one interface (SPEC §7, paper §II):
+"""Collision-avoidance schemes behind one interface (docs/contract.md §7, paper §II):
 ``scheme.decide(state, goal, world) -> Decision``."""
 
 try:

@@ -18,7 +18,7 @@ from safety._kernel import cull, moving_phase, norm, reach
 
 @njit(cache=True, fastmath=False)
 def tvdw_scan(state, controls, a, dt, rad, m, margin, B, G, w, R, has_ws, ws):
-    """TVDW (SPEC §7): the first control whose path "``u`` for one period, then brake to rest" has a
+    """TVDW (docs/contract.md §7): the first control whose path "``u`` for one period, then brake to rest" has a
     clearance bound above the margin over the moving phase only (look-ahead ``t_B``). Returns
     (index or -1, its clearance, controls evaluated); (-2, ...) if the grid is too short. The broad
     phase (:func:`safety._kernel.cull`, every path's speed ``<= |v| + a dt``) runs after a failure."""

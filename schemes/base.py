@@ -1,4 +1,4 @@
-"""The scheme interface and what all schemes share (SPEC §7).
+"""The scheme interface and what all schemes share (docs/contract.md §7).
 
 Every scheme receives the same world model, the same candidate controls
 (:func:`candidate_controls`: a polar grid of ``|u| <= a_max``, the scheme's
@@ -16,6 +16,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from safety import PointMass, WorldModel
 from safety import _validate as V
@@ -26,9 +27,10 @@ __all__ = ["Scheme", "Decision", "candidate_controls", "objective", "preferred_v
 
 @dataclass(frozen=True)
 class Decision:
-    """What a scheme decided: ``control`` (|control| <= a_max); ``admissible`` False when it fell
-    back to best effort; ``candidates`` in its set, ``evaluated`` of them tested; ``clearance`` the
-    scheme's own clearance figure for the chosen control; ``witness`` (ICS-AVOID) the maneuver
+    """What a scheme decided (:meth:`Scheme.decide`): ``control`` [m/s^2] (|control| <= a_max);
+    ``admissible`` False when it fell back to best effort (a step with "no admissible control",
+    docs/contract.md §7); ``candidates`` in its set, ``evaluated`` of them tested; ``clearance`` [m]
+    the scheme's own clearance figure for the chosen control; ``witness`` (ICS-AVOID) the maneuver
     certifying the next state."""
 
     control: np.ndarray
@@ -39,8 +41,10 @@ class Decision:
     witness: tuple[int, int] | None = None
 
 
-def candidate_controls(robot: PointMass, rings: int = 3, directions: int = 16) -> np.ndarray:
-    """``u = 0`` plus ``rings x directions`` controls on circles of radius ``a_max i / rings``."""
+def candidate_controls(robot: PointMass, rings: int = 3, directions: int = 16) -> NDArray[np.float64]:
+    """``u = 0`` plus ``rings x directions`` controls [m/s^2] on circles of radius ``a_max i / rings``
+    (odd rings rotated half a step): the candidate set every scheme shares, shape
+    ``(1 + rings * directions, 2)`` (docs/contract.md §7). No validation."""
     out = [np.zeros(2)]
     for i in range(1, rings + 1):
         rad = robot.a_max * i / rings
@@ -50,21 +54,30 @@ def candidate_controls(robot: PointMass, rings: int = 3, directions: int = 16) -
     return np.array(out)
 
 
-def preferred_velocity(robot: PointMass, state: np.ndarray, goal: np.ndarray, speed: float) -> np.ndarray:
-    """``v_pref = speed unit(goal - p)`` (zero at the goal)."""
+def preferred_velocity(robot: PointMass, state: NDArray[np.float64], goal: NDArray[np.float64],
+                       speed: float) -> NDArray[np.float64]:
+    """``v_pref = speed unit(goal - p)`` [m/s] (zero at the goal), ``p`` the position of ``state``
+    and ``goal`` [m] (docs/contract.md §7). No validation."""
     d = goal - state[:2]
     n = float(np.hypot(*d))
     return np.zeros(2) if n == 0.0 else speed * d / n
 
 
-def objective(robot: PointMass, state: np.ndarray, controls: np.ndarray, v_pref: np.ndarray) -> np.ndarray:
-    """Cost of each control: ``|v + u dt - v_pref|`` (lower is better)."""
+def objective(robot: PointMass, state: NDArray[np.float64], controls: NDArray[np.float64],
+              v_pref: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Cost [m/s] of each control (rows of ``controls``): ``|v + u dt - v_pref|``, the shared
+    navigation objective (lower is better; docs/contract.md §7). No validation."""
     v1 = state[2:][None, :] + controls * robot.dt
     return np.hypot(*(v1 - v_pref[None, :]).T)
 
 
 class Scheme(ABC):
-    """A collision-avoidance scheme: ``decide(state, goal, world) -> Decision``."""
+    """A collision-avoidance scheme: ``decide(state, goal, world) -> Decision`` (docs/contract.md §7;
+    the paper's §II). ``rings`` x ``directions``: the shared candidate controls
+    (:func:`candidate_controls`); ``speed`` [m/s]: the preferred speed (default ``v_max``).
+
+    Raises :class:`InvalidInputError` for a robot that is not a :class:`PointMass`, a non-positive
+    ``rings``, ``directions`` or ``speed``, or no ``speed`` for a robot without ``v_max``."""
 
     name: str = "scheme"
 
@@ -82,17 +95,19 @@ class Scheme(ABC):
         self._candidates = candidate_controls(robot, self.rings, self.directions)
 
     def reset(self) -> None:
-        """Forget any memory between decisions (a new run)."""
+        """Forget any memory between decisions (a new run). The base scheme keeps none."""
 
-    def _inputs(self, state: object, goal: object, world: object) -> tuple[np.ndarray, np.ndarray]:
+    def _inputs(self, state: ArrayLike, goal: ArrayLike,
+                world: object) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         s = self.robot.state(state)
         g = V.array("goal", goal, (2,))
         if not isinstance(world, WorldModel):
             raise InvalidInputError("world", world, "a WorldModel")
         return s, g
 
-    def candidates(self, state: np.ndarray) -> np.ndarray:
-        """The shared candidate set, less controls whose next speed exceeds ``v_max``."""
+    def candidates(self, state: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The shared candidate set [m/s^2], less controls whose next speed exceeds ``v_max`` (when all
+        do, the one that slows down most). No validation."""
         c = self._candidates
         if self.robot.v_max is not None:
             v1 = state[2:][None, :] + c * self.robot.dt
@@ -103,12 +118,14 @@ class Scheme(ABC):
                 c = c[np.argsort(np.hypot(*v1.T))[:1]]
         return c
 
-    def ordered(self, state: np.ndarray, goal: np.ndarray, extra: np.ndarray | None = None) -> np.ndarray:
-        """The candidates (plus ``extra`` controls), best objective first (stable order on ties)."""
+    def ordered(self, state: NDArray[np.float64], goal: NDArray[np.float64],
+                extra: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """The candidates (plus ``extra`` controls), best :func:`objective` first (stable order on
+        ties), shape (n, 2). No validation."""
         return self.ordered_with_source(state, goal, extra)[0]
 
-    def ordered_with_source(self, state: np.ndarray, goal: np.ndarray,
-                            extra: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def ordered_with_source(self, state: NDArray[np.float64], goal: NDArray[np.float64],
+                            extra: NDArray[np.float64] | None = None) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
         """:meth:`ordered`, and for each row the index of the ``extra`` control it is (-1: a shared one)."""
         base = self.candidates(state)
         c = base if extra is None else np.vstack([base, extra])
@@ -117,5 +134,9 @@ class Scheme(ABC):
         return c[perm], np.where(perm >= len(base), perm - len(base), -1)
 
     @abstractmethod
-    def decide(self, state: object, goal: object, world: WorldModel) -> Decision:
-        """Choose the control for the next period."""
+    def decide(self, state: ArrayLike, goal: ArrayLike, world: WorldModel) -> Decision:
+        """Choose the control for the next period from ``state`` (``(x, y, vx, vy)``, m and m/s)
+        towards ``goal`` (``(x, y)``, m) under the world model ``world``: the candidate with the best
+        objective that the scheme's admissibility test accepts, else a documented best effort
+        (``Decision.admissible`` False). Raises :class:`InvalidInputError` for a malformed or
+        out-of-range state or goal, or a world that is not a :class:`WorldModel`."""

@@ -1,6 +1,6 @@
 """ICS-AVOID (Martinez-Gomez & Fraichard 2009, [10]; paper §II.C).
 
-Candidates: the shared sampled controls **plus** ``Kernel(s)`` (SPEC §6). A
+Candidates: the shared sampled controls **plus** ``Kernel(s)`` (docs/contract.md §6). A
 control ``u`` is admissible if the transition ``s -> s' = step(s, u)`` is
 certified collision-free and ``s'`` is not in ``ICS_E`` under the model seen
 from ``t0 + dt`` (the same model from time ``dt``: ``check(..., at_period=1)``, which
@@ -25,6 +25,7 @@ E(s') (ties: the larger transition clearance).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from safety import BrakingManeuvers, ICSChecker, PointMass, WorldModel
 from safety.checker import DEFAULT_MARGIN
@@ -35,6 +36,15 @@ __all__ = ["ICSAvoid"]
 
 
 class ICSAvoid(Scheme):
+    """ICS-AVOID (Martinez-Gomez & Fraichard 2009, [10]; paper §II.C; module docstring): a candidate
+    control is admissible if the transition is certified collision-free and the next state is not in
+    ICS_E; the candidates include the Safe Control Kernel, so one is admissible whenever the state is
+    outside ICS_E under a time-consistent model (docs/contract.md §6-7).
+
+    ``maneuvers``: the family E (default :class:`BrakingManeuvers`); ``substeps``, ``margin`` [m],
+    ``compiled``: as for :class:`ICSChecker`; the other keywords as for :class:`Scheme`. Raises
+    :class:`InvalidInputError` for a bad parameter."""
+
     name = "ICS-AVOID"
 
     def __init__(self, robot: PointMass, maneuvers: BrakingManeuvers | None = None, *,
@@ -44,9 +54,15 @@ class ICSAvoid(Scheme):
         self._hint: tuple[int, int] | None = None
 
     def reset(self) -> None:
+        """See :meth:`Scheme.reset`: forgets the last witness (the warm-start hint)."""
         self._hint = None
 
-    def decide(self, state: object, goal: object, world: WorldModel) -> Decision:
+    def decide(self, state: ArrayLike, goal: ArrayLike, world: WorldModel) -> Decision:
+        """See :meth:`Scheme.decide`. Admissible: transition certified and next state (at model time
+        ``dt``) outside ICS_E; the tail of the witness is remembered as the next decision's hint.
+        ``clearance``: the smaller of the transition's and the witness's [m]; ``witness``: the
+        maneuver certifying the next state. Fallback: the kernel control whose first predicted
+        collision comes latest."""
         s, g = self._inputs(state, goal, world)
         robot, checker = self.robot, self.checker
         kernel = checker.kernel(s)
@@ -68,7 +84,7 @@ class ICSAvoid(Scheme):
         speed_ok = np.hypot(*v1.T) <= (np.inf if robot.v_max is None else robot.v_max * (1 + 1e-9))
         valid = (tc > checker.margin) & speed_ok
         evaluated = 0
-        for i in np.nonzero(valid)[0]:
+        for i in map(int, np.nonzero(valid)[0]):
             evaluated += 1
             verdict = checker.check(robot.step(s, cands[i]), world, hint=self._hint, at_period=1)
             if not verdict.is_ics:

@@ -10,7 +10,7 @@ the horizon must still be finite (every velocity eventually collides in a
 closed workspace, paper §II.B), and the caller chooses it.
 
 "Meets" is checked soundly in continuous time: samples every ``h`` on
-``[0, t_H]`` with the Lipschitz bound of SPEC §5 (``L = |v| + w_i``); walls by
+``[0, t_H]`` with the Lipschitz bound of docs/contract.md §5 (``L = |v| + w_i``); walls by
 the exact end point of the straight segment.
 
 Fallback (nothing admissible): the velocity whose first collision within ``t_H``
@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from safety import PointMass, WorldModel
 from safety import _validate as V
@@ -36,6 +37,15 @@ __all__ = ["NLVO"]
 
 
 class NLVO(Scheme):
+    """Non-Linear Velocity Obstacle (Large, Laugier & Shiller 2005; paper §II.B, eq. 3; module
+    docstring): a candidate velocity is forbidden if the straight line ``p + v t`` meets a predicted
+    obstacle or leaves the workspace for ``t`` in ``[0, t_H]``.
+
+    ``t_horizon``: ``t_H`` [s] (``t_F`` in the paper's benchmark); ``step``: the sample spacing
+    ``h`` [s] (default ``dt / 4``); ``margin`` [m]: the clearance the bound must exceed;
+    ``compiled``: the compiled scan; the other keywords as for :class:`Scheme`. Raises
+    :class:`InvalidInputError` for a non-positive ``t_horizon`` or ``step`` or another bad parameter."""
+
     name = "NLVO"
 
     def __init__(self, robot: PointMass, t_horizon: float = 5.0, *, step: float | None = None,
@@ -47,8 +57,11 @@ class NLVO(Scheme):
         #: scan compiled (:func:`schemes._kernels.nlvo_scan`); the vectorised code decides when nothing is admissible
         self.compiled = bool(compiled)
 
-    def velocity_clearances(self, state: np.ndarray, velocities: np.ndarray, world: WorldModel) -> np.ndarray:
-        """Clearance lower bound of ``p + v t``, ``t in [0, t_H]``, for each row of ``velocities``."""
+    def velocity_clearances(self, state: NDArray[np.float64], velocities: NDArray[np.float64],
+                            world: WorldModel) -> NDArray[np.float64]:
+        """Clearance lower bound [m] of ``p + v t``, ``t in [0, t_H]``, for each row of ``velocities``
+        [m/s] (the Lipschitz bound of docs/contract.md §5 with ``L = |v| + w_i``, and the walls at the
+        segment's end points), shape (n,). No validation."""
         return self._check(state, velocities, world)[0]
 
     def _times(self) -> np.ndarray:
@@ -91,7 +104,10 @@ class NLVO(Scheme):
             fail = np.minimum(fail, np.where(walls <= self.t_horizon, np.maximum(walls, 0.0), np.inf))
         return clr, fail
 
-    def decide(self, state: object, goal: object, world: WorldModel) -> Decision:
+    def decide(self, state: ArrayLike, goal: ArrayLike, world: WorldModel) -> Decision:
+        """See :meth:`Scheme.decide`. Admissible: the velocity ``v + u dt`` is outside the NLVO
+        (:meth:`velocity_clearances` above the margin); fallback: the velocity whose first collision
+        within ``t_H`` comes latest. ``clearance``: that bound [m]."""
         s, g = self._inputs(state, goal, world)
         cands = self.ordered(s, g)
         vel = s[2:][None, :] + cands * self.robot.dt

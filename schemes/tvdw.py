@@ -1,13 +1,13 @@
 """TVDW: Time-Varying Dynamic Window (Seder & Petrovic 2007; paper §II.A, eq. 1-2).
 
-Holonomic point-mass version (SPEC §7). The dynamic window is the set of
+Holonomic point-mass version (docs/contract.md §7). The dynamic window is the set of
 velocities reachable in one period, ``{ v : |v - v_c| <= a_max dt, |v| <= v_max }``,
 i.e. ``v = v_c + u dt`` for the shared candidate controls. A velocity is
 admissible if reaching it in one period and then braking straight to rest
 collides with no predicted obstacle (or wall) **within the braking time**
 ``t_B``: the look-ahead ends when the robot stops (paper §III, Fig. 3), and
 whatever happens after is ignored. Collision checking is the library's sound
-continuous-time bound (SPEC §5) truncated at the stop.
+continuous-time bound (docs/contract.md §5) truncated at the stop.
 
 Fallback (nothing admissible): the candidate whose first collision within the
 look-ahead comes latest (ties: the larger clearance bound).
@@ -19,6 +19,7 @@ first admissible candidate); the vectorised code below decides when nothing is a
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from safety import BrakingManeuvers, ICSChecker, PointMass, WorldModel
 from safety.maneuvers import integrate
@@ -29,13 +30,23 @@ __all__ = ["TVDW"]
 
 
 class TVDW(Scheme):
+    """Time-Varying Dynamic Window (Seder & Petrovic 2007; paper §II.A, eq. 1-2; module docstring):
+    a candidate is admissible if "reach it in one period, then brake straight to rest" is certified
+    collision-free up to the stop (look-ahead truncated at the braking time ``t_B``).
+
+    ``substeps``: samples per period of the clearance bound; ``compiled``: the compiled scan; the
+    other keywords as for :class:`Scheme`. Raises :class:`InvalidInputError` for a bad parameter."""
+
     name = "TVDW"
 
     def __init__(self, robot: PointMass, *, substeps: int = 4, compiled: bool = True, **kw):
         super().__init__(robot, **kw)
         self.checker = ICSChecker(robot, BrakingManeuvers(1, 0), substeps=substeps, compiled=compiled)
 
-    def decide(self, state: object, goal: object, world: WorldModel) -> Decision:
+    def decide(self, state: ArrayLike, goal: ArrayLike, world: WorldModel) -> Decision:
+        """See :meth:`Scheme.decide`. Admissible: the path "``u`` for one period, then brake to
+        rest" has a clearance bound above the margin over its moving phase; fallback: the candidate
+        whose first (truncated) collision comes latest. ``clearance``: that bound [m]."""
         s, g = self._inputs(state, goal, world)
         cands = self.ordered(s, g)
         robot, checker = self.robot, self.checker

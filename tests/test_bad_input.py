@@ -1,4 +1,4 @@
-"""SPEC §11: every public entry point rejects bad input with the library's own error, naming the field."""
+"""docs/contract.md §11: every public entry point rejects bad input with the library's own error, naming the field."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""SPEC §9: scenario generator, continuous-time collision counter, runner, report."""
+"""docs/contract.md §9: scenario generator, continuous-time collision counter, runner, report."""
 
 import json
 import math

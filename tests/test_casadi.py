@@ -1,4 +1,4 @@
-"""CasADi cross-checks (SPEC §8): closed-form maneuvers = integrated ODE of eq. (4);
+"""CasADi cross-checks (docs/contract.md §8): closed-form maneuvers = integrated ODE of eq. (4);
 IPOPT minimum distances are never below the certified clearance."""
 
 import casadi as ca

@@ -1,4 +1,4 @@
-"""SPEC §8: certificates round-trip through JSON and every false claim is rejected."""
+"""docs/contract.md §8: certificates round-trip through JSON and every false claim is rejected."""
 
 import dataclasses
 import json

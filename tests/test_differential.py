@@ -1,4 +1,4 @@
-"""SPEC §5: the fast engine's verdicts equal the reference checker's on every input.
+"""docs/contract.md §5: the fast engine's verdicts equal the reference checker's on every input.
 
 Verdicts must be identical; the fast witness must be certified by the reference,
 and the fast clearance must be a lower bound of the reference's c(e).

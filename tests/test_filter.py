@@ -1,4 +1,4 @@
-"""SPEC §8: the safety filter for other code's controllers."""
+"""docs/contract.md §8: the safety filter for other code's controllers."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,4 @@
-"""SPEC §6: the Safe Control Kernel theorem and its corollary, as properties over random worlds."""
+"""docs/contract.md §6: the Safe Control Kernel theorem and its corollary, as properties over random worlds."""
 
 import numpy as np
 from hypothesis import given, settings, strategies as st

@@ -1,4 +1,4 @@
-"""Braking-maneuver sets (SPEC §4): shapes, bounds, closure under tails."""
+"""Braking-maneuver sets (docs/contract.md §4): shapes, bounds, closure under tails."""
 
 import math
 
@@ -78,7 +78,7 @@ def test_speed_cap_check_at_period_ends_is_exact(robot, data):
 
 @given(sst.robots(), st.data())
 def test_closed_under_tails(robot, data):
-    """After one period of e(j, k) the rest is tail(e) from the new state, bit for bit (SPEC §4)."""
+    """After one period of e(j, k) the rest is tail(e) from the new state, bit for bit (docs/contract.md §4)."""
     s = data.draw(sst.states(robot, S.WorldModel([])))
     fam = S.BrakingManeuvers(data.draw(st.integers(1, 16)), data.draw(st.integers(0, 10)))
     m = data.draw(st.sampled_from(fam.maneuvers))

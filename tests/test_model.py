@@ -1,4 +1,4 @@
-"""Robot, workspace and predictions: the model of SPEC §3."""
+"""Robot, workspace and predictions: the model of docs/contract.md §3."""
 
 import dataclasses
 import math

@@ -1,4 +1,4 @@
-"""Hand-solvable worlds whose ICS status is known in closed form (STYLE §8); ICS ⊆ ICS_E."""
+"""Hand-solvable worlds whose ICS status is known in closed form; ICS ⊆ ICS_E."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""SPEC §7: the three schemes, fairly compared; ICS-AVOID complete and motion-safe."""
+"""docs/contract.md §7: the three schemes, fairly compared; ICS-AVOID complete and motion-safe."""
 
 import math
 
@@ -15,7 +15,7 @@ from tests.closed_loop import run
 ROBOT = S.PointMass(0.5, 3.0, 0.1, 5.0)
 
 
-# ------------------------------------------------------------------ ICS-AVOID completeness (SPEC §6, §7)
+# ------------------------------------------------------------------ ICS-AVOID completeness (docs/contract.md §6, §7)
 @settings(max_examples=120)
 @given(sst.robots(v_max=(1.0, 6.0), allow_no_cap=False), st.data())
 def test_ics_avoid_finds_an_admissible_control_from_every_non_ics_state(robot, data):
@@ -107,7 +107,7 @@ def test_tvdw_and_nlvo_collide_where_ics_avoid_does_not(world, goal, steps):
     * TVDW collides: a velocity is admissible if braking straight from it meets nothing within the
       braking time t_B (<= 1.8 s at 5 m/s). "Can I stop in time?" is the wrong question against an
       obstacle that keeps coming, and the look-ahead is truncated at t_B, so when the danger enters
-      the window every candidate is forbidden and the fallback cannot escape (SPEC §7; paper §III).
+      the window every candidate is forbidden and the fallback cannot escape (docs/contract.md §7; paper §III).
     * NLVO with t_H = t_F = 1 s collides: at a closing speed of 13-15 m/s the obstacle enters the
       1 s horizon 13-15 m away; moving 1.5 m sideways from a straight course takes 1 s at 3 m/s^2,
       so it is already too late. Nothing beyond t_H is looked at (paper §II.B, §III).

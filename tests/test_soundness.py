@@ -1,4 +1,4 @@
-"""SPEC §5: a certified maneuver is collision-free for every t >= 0, not only at samples.
+"""docs/contract.md §5: a certified maneuver is collision-free for every t >= 0, not only at samples.
 
 Property tests compare the certified clearance with the true clearance (dense
 sampling polished by a bounded minimiser, tests/truth.py); adversarial worlds
