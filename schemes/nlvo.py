@@ -93,7 +93,7 @@ class NLVO(Scheme):
             for ax, lo_w, hi_w in ((0, ws.xmin, ws.xmax), (1, ws.ymin, ws.ymax)):
                 vv = velocities[:, ax]
                 gap_lo, gap_hi = p[ax] - r - lo_w, hi_w - p[ax] - r
-                with np.errstate(divide="ignore", invalid="ignore"):
+                with np.errstate(divide="ignore", invalid="ignore", over="ignore"):   # tiny |v|: time inf
                     t_lo = np.where(vv < 0, (gap_lo - self.margin) / -vv, np.inf)
                     t_hi = np.where(vv > 0, (gap_hi - self.margin) / vv, np.inf)
                 walls = np.minimum(walls, np.minimum(t_lo, t_hi))
