@@ -670,8 +670,7 @@ def _clear_start(rec: Recording, t: float, p: np.ndarray, R: float) -> float:
 
 
 def _period(rec: Recording, s: np.ndarray, u: np.ndarray, t: float, dt: float, R: float, model: WorldModel,
-            idx: np.ndarray, growth: float, max_radius: float | None, best: float
-            ) -> tuple[dict[int, float], set[int], float]:
+            idx: np.ndarray, best: float) -> tuple[dict[int, float], set[int], float]:
     """The truth over ``[t, t + dt]``: ``(contacts {person: min distance}, violated persons, min
     clearance)`` for the robot piece from ``s`` under ``u`` (exact; module docstring). ``best``: the
     smallest clearance so far (people who cannot come closer, nor touch, are skipped)."""
@@ -705,19 +704,22 @@ def _period(rec: Recording, s: np.ndarray, u: np.ndarray, t: float, dt: float, R
         if not tb > 0.0:
             continue
         o = model.obstacles[j]
+        # the disk the model promised: the prediction's own growth law (docs/contract.md §12.1), if any
+        g = float(getattr(o, "growth", 0.0) or 0.0)
+        cap = getattr(o, "max_radius", None) if g > 0.0 else None
         knots = [0.0, tb]
         knots += list(ts[(ts > t) & (ts < t + tb)] - t)
         bp = o.breakpoints(0.0, tb)
         if bp is not None:
             knots += list(bp)
-        if growth > 0.0 and max_radius is not None:
-            tc = (max_radius - o.radius) / growth
+        if g > 0.0 and cap is not None:
+            tc = (cap - o.radius) / g
             if 0.0 < tc < tb:
                 knots.append(tc)
         tau = np.unique(np.clip(np.array(knots), 0.0, tb))
         true_b = _interp(ts, ps, t + tau)
         model_b = o.positions(tau)
-        excess = np.hypot(*(true_b - model_b).T) + PERSON_RADIUS - _model_radius(tau, o.radius, growth, max_radius)
+        excess = np.hypot(*(true_b - model_b).T) + PERSON_RADIUS - _model_radius(tau, o.radius, g, cap)
         if float(excess.max()) > VIOLATION_TOL:
             violated.add(int(i))
     return contacts, violated, clear
@@ -810,7 +812,7 @@ def run_episode(recording: Recording, scheme: str | Callable = "ICS-AVOID", t_f:
             u = u * (robot.a_max / nu)
         admissible = bool(dec.admissible)
         no_adm += not admissible
-        contacts, violated, clear = _period(recording, s, u, t, dt, R, model, idx, growth, max_radius, min_clear)
+        contacts, violated, clear = _period(recording, s, u, t, dt, R, model, idx, min_clear)
         min_clear = min(min_clear, clear)
         violations += bool(violated)
         seen = set(int(i) for i in idx)

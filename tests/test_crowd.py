@@ -335,6 +335,18 @@ def test_arc_length_exact():
         assert C._arc_length(v0, u, 0.1) == pytest.approx(ref, rel=1e-6, abs=1e-12)
 
 
+def _growth_supported() -> bool:
+    r = C.load_scene("zara01")
+    try:
+        C.crowd_model(r, 50.0, 0.0, growth=0.1)
+    except InvalidInputError:
+        return False
+    return True
+
+
+GROWTH = ((0.0, 0.4, 0.6), (2.0, 0.2, None)) if _growth_supported() else ()
+
+
 def test_period_contacts_and_violations_against_a_fine_grid():
     rec = C.load_scene("students03")
     robot = C.crowd_robot()
@@ -350,9 +362,9 @@ def test_period_contacts_and_violations_against_a_fine_grid():
         p = pos[j] + rng.normal(0, 0.8, 2)         # the robot near someone
         s = np.array([*p, *rng.normal(0, 0.8, 2)])
         u = rng.normal(0, 1.0, 2)
-        for t_f in (0.0, 3.0):
-            model, mi = C._build_model(rec, t, t_f, 0.0, None, None, C.PERSON_RADIUS)
-            contacts, violated, clear = C._period(rec, s, u, t, 0.1, R, model, mi, 0.0, None, math.inf)
+        for t_f, g, cap in ((0.0, 0.0, None), (3.0, 0.0, None)) + GROWTH:
+            model, mi = C._build_model(rec, t, t_f, g, cap, None, C.PERSON_RADIUS)
+            contacts, violated, clear = C._period(rec, s, u, t, 0.1, R, model, mi, math.inf)
             tau = np.linspace(0.0, 0.1, 2001)
             rp = s[:2][None] + s[2:][None] * tau[:, None] + 0.5 * u[None] * tau[:, None] ** 2
             grid_min = math.inf
@@ -365,14 +377,27 @@ def test_period_contacts_and_violations_against_a_fine_grid():
                     assert (int(i) in contacts) == (d < R)
                 if i in mi:
                     o = model.obstacles[int(np.nonzero(mi == i)[0][0])]
-                    err = np.hypot(*(b - o.positions(tau[live])).T).max()
-                    if err > 1e-6 or err < 1e-12:
+                    r_model = C._model_radius(tau[live], C.PERSON_RADIUS, g, cap)
+                    err = (np.hypot(*(b - o.positions(tau[live])).T) + C.PERSON_RADIUS - r_model).max()
+                    if err > 1e-6 or err < -1e-3 or (g == 0.0 and err < 1e-12):   # (the grid may miss a knot)
                         assert (int(i) in violated) == (err > 1e-9)
                     if t_f == 3.0:
                         assert int(i) not in violated             # the recorded future holds
             assert clear <= grid_min + 1e-12 and clear >= grid_min - 1e-4
             checked += 1
     assert checked > 50
+
+
+def test_growth_reaches_the_model_and_the_violation_test():
+    if not GROWTH:
+        pytest.skip("the installed safety takes no growth yet (docs/contract.md §12.1)")
+    rec = C.load_scene("zara01")
+    m = C.crowd_model(rec, 50.0, 0.0, growth=0.5, max_radius=1.0)
+    assert all(o.growth == 0.5 and o.max_radius == 1.0 for o in m.obstacles)
+    a = C.run_episode(rec, C.BASELINE, 0.0, 0, duration=10.0).record()
+    b = C.run_episode(rec, C.BASELINE, 0.0, 0, duration=10.0, growth=0.5, max_radius=1.0).record()
+    assert b["growth"] == 0.5 and b["max_radius"] == 1.0
+    assert 0 <= b["model_violations"] < a["model_violations"]     # larger promised disks hold more often
 
 
 # -- episodes -------------------------------------------------------------------------------------
