@@ -46,12 +46,16 @@ Choices (each a module constant, and docs/contract.md §15 for the rest):
   :func:`_growth_kwargs` says clearly when the installed ``safety`` does not take them yet.
 - **Task** (:func:`shuttle_goals`): the main walking direction ``e`` is the principal axis of all
   people's segment velocities (the top eigenvector of ``sum v v^T``, sign-free); the scene's centre
-  ``c`` is the median of all samples in the frame ``(e, n)``, ``n`` perpendicular to ``e``; the goals are
-  ``c + q n`` for ``q`` the :data:`GOAL_QUANTILES` (10% / 90%) of ``(p - c) . n`` over the samples within
-  :data:`GOAL_BAND` = 2 m of that perpendicular (all samples if fewer than 20 are) - on the
-  perpendicular through the centre, inside the region people use there. A goal within
-  :data:`GOAL_TOLERANCE` = 0.5 m of the robot's centre at the end of a period is reached and the
-  other one becomes the goal.
+  ``c`` is the median of all samples in the frame ``(e, n)``, ``n`` perpendicular to ``e``. The goals
+  lie on the perpendicular through ``c``, inside the region people walk through there: near the
+  :data:`GOAL_QUANTILES` (10% / 90%) of ``(m - c) . n`` over the midpoints ``m`` of walking segments
+  (at least :data:`WALKING_SPEED` = 0.3 m/s) within :data:`GOAL_BAND` = 2 m of that perpendicular -
+  at the quantile itself unless people stand there: each goal is the point nearest its quantile
+  (between the 1% and 50%, resp. 50% and 99% quantiles) where standing people spend at most
+  :data:`DWELL_MAX` = 0.05 person-seconds per second within :data:`DWELL_RADIUS` = 1.1 m, if any
+  (else the least dwelt): zara02 has people standing on its 10% quantile (one for ~100 s), and a
+  goal under a standing person cannot be reached without contact. A goal within :data:`GOAL_TOLERANCE` = 0.5 m of the robot's centre at the
+  end of a period is reached and the other one becomes the goal.
 - **Episode** (:func:`run_episode`): the robot :func:`crowd_robot` (``PointMass(0.3, a_max=2.0,
   dt=0.1, v_max=1.5)``) starts at rest at the first goal. The run's seed draws (RNG
   ``numpy.random.default_rng([SEED_SALT, seed])``) which goal is first and the start time, a whole
@@ -126,6 +130,7 @@ from schemes import SCHEMES, Decision, Scheme, preferred_velocity
 
 __all__ = [
     "FRAME_RATE", "PERSON_RADIUS", "VELOCITY_WINDOW", "GOAL_TOLERANCE", "GOAL_QUANTILES", "GOAL_BAND",
+    "WALKING_SPEED", "DWELL_RADIUS", "DWELL_MAX",
     "START_CLEARANCE", "NLVO_HORIZON", "VIOLATION_TOL", "KNOT_MERGE", "DURATION", "SEED_SALT",
     "DATA_DIR", "SCENES", "CROWD_FIELDS", "BASELINE",
     "Recording", "Shuttle", "CrowdRun", "NoAvoidance",
@@ -138,7 +143,10 @@ PERSON_RADIUS = 0.3        # m, every person's disk (docs/contract.md §15)
 VELOCITY_WINDOW = 0.4      # s, the tracker's velocity: displacement over the last 0.4 s up to t
 GOAL_TOLERANCE = 0.5       # m, a goal this close to the robot's centre (at a period's end) is reached
 GOAL_QUANTILES = (0.1, 0.9)  # the goals' places across the main direction (quantiles of the samples)
-GOAL_BAND = 2.0            # m, samples this close to the perpendicular through the centre place the goals
+GOAL_BAND = 2.0            # m, walking samples this close to the perpendicular through the centre place the goals
+WALKING_SPEED = 0.3        # m/s, a segment at least this fast is walking, a slower one standing
+DWELL_RADIUS = 1.1         # m, r_A + r_person + GOAL_TOLERANCE: a person standing this close blocks the goal
+DWELL_MAX = 0.05           # standing person-seconds per second near a goal, at most (else the least dwelt spot)
 START_CLEARANCE = 0.5      # m, free space (beyond r_A + r_person) around the first goal at the start
 NLVO_HORIZON = 5.0         # s, NLVO's t_H when t_F is 0 or inf (else t_H = t_F, paper §V)
 VIOLATION_TOL = 1e-9       # m, excess of the true disk over the model's disk counted as a violation
@@ -532,44 +540,81 @@ def crowd_model(recording: Recording, t: float, t_f: float, growth: float = 0.0,
 
 @dataclass(frozen=True)
 class Shuttle:
-    """The shuttle task of a scene: the main walking ``direction`` (unit), its ``normal``, the scene's
-    ``centre`` and the two ``goals`` ``(2, 2)`` on the normal through the centre (:func:`shuttle_goals`)."""
+    """The shuttle task of a scene (:func:`shuttle_goals`): the main walking ``direction`` (unit), its
+    ``normal``, the scene's ``centre``, the two ``goals`` on the normal through the centre, and
+    ``dwell``: for each goal, the person-seconds per second of standing people within
+    :data:`DWELL_RADIUS` of it over the recording."""
 
     direction: tuple[float, float]
     normal: tuple[float, float]
     centre: tuple[float, float]
     goals: tuple[tuple[float, float], tuple[float, float]]
+    dwell: tuple[float, float]
 
 
 def shuttle_goals(recording: Recording) -> Shuttle:
     """The two goals across the scene's main walking direction (module docstring, "Task").
 
-    Raises :class:`InvalidInputError` when the goals would be less than ``4 GOAL_TOLERANCE`` apart
-    (people spread too little across their direction for a shuttle)."""
-    vel = [np.diff(p, axis=0) / np.diff(t)[:, None] for t, p in zip(recording.times, recording.positions) if len(t) > 1]
-    V = np.vstack(vel) if vel else np.zeros((0, 2))
-    M = V.T @ V
-    if not np.any(M):
-        e = np.array([1.0, 0.0])         # nobody moves: any direction is as good
+    Segments (consecutive samples of one person) at :data:`WALKING_SPEED` or faster are *walking*,
+    slower ones *standing*. The main direction ``e``: the principal axis of all segment velocities; the
+    centre ``c``: the median of all samples in the frame ``(e, n)``. Across (along ``n``) the walking
+    region is given by the quantiles of the walking segments' midpoints within :data:`GOAL_BAND` of
+    the perpendicular through ``c`` (all walking midpoints if fewer than 20 are). Each goal is the point
+    ``c + q n`` nearest to its target quantile (:data:`GOAL_QUANTILES`, 10% / 90%) among the candidates
+    (every 0.05 m between the 1% and 50% quantiles, resp. 50% and 99%) where standing people dwell at
+    most :data:`DWELL_MAX` (person-seconds per second within :data:`DWELL_RADIUS`); if none qualifies,
+    the least dwelt. A goal is not placed where people stand for minutes (in zara02 people stand
+    between the 1% and 35% quantiles, 0.4-1.5 person-seconds per second, and one person ~100 s at the
+    10% quantile: a goal under a standing person cannot be reached without contact).
+
+    Raises :class:`InvalidInputError` when nobody walks, or the goals would be less than
+    ``4 GOAL_TOLERANCE`` apart (people spread too little across their direction for a shuttle)."""
+    segs = [(p[:-1], p[1:], t[:-1], t[1:]) for t, p in zip(recording.times, recording.positions) if len(t) > 1]
+    if segs:
+        pa, pb, ta, tb = (np.concatenate(x) for x in zip(*segs))
     else:
-        w, E = np.linalg.eigh(M)
-        e = E[:, int(np.argmax(w))]
+        pa = pb = np.zeros((0, 2))
+        ta = tb = np.zeros(0)
+    dur = tb - ta
+    V = (pb - pa) / dur[:, None]
+    mid = 0.5 * (pa + pb)
+    walking = np.hypot(*V.T) >= WALKING_SPEED
+    where = f"{recording.source}: goals"
+    if not walking.any():
+        raise InvalidInputError(where, "nobody walks", f"a recording with people walking at >= {WALKING_SPEED:g} m/s")
+    w, E = np.linalg.eigh(V.T @ V)
+    e = E[:, int(np.argmax(w))]
     if e[0] < 0 or (e[0] == 0.0 and e[1] < 0):
         e = -e                            # the axis has no sign: fix one for determinism
     n = np.array([-e[1], e[0]])
     P = np.vstack(recording.positions)
     c = np.median(P @ e) * e + np.median(P @ n) * n
-    along, across = (P - c) @ e, (P - c) @ n
-    band = np.abs(along) <= GOAL_BAND
-    use = across[band] if band.sum() >= 20 else across
-    qa, qb = np.quantile(use, GOAL_QUANTILES)
-    ga, gb = c + qa * n, c + qb * n
+    W = mid[walking]
+    band = np.abs((W - c) @ e) <= GOAL_BAND
+    across = (W[band] if band.sum() >= 20 else W) @ n - c @ n
+    S, Sd = mid[~walking], dur[~walking]
+    span = max(recording.end - recording.start, 1e-9)
+    goals, dwell = [], []
+    for target, (lo, hi) in zip(GOAL_QUANTILES, ((0.01, 0.5), (0.5, 0.99))):
+        qt, qlo, qhi = np.quantile(across, [target, lo, hi])
+        q = np.concatenate([[qt], np.arange(qlo, qhi + 1e-9, 0.05)])
+        cand = c[None, :] + q[:, None] * n[None, :]
+        if len(S):
+            near = np.hypot(cand[:, None, 0] - S[None, :, 0], cand[:, None, 1] - S[None, :, 1]) <= DWELL_RADIUS
+            dw = (near * Sd[None, :]).sum(axis=1) / span
+        else:
+            dw = np.zeros(len(q))
+        ok = np.nonzero(dw <= DWELL_MAX)[0]
+        k = int(ok[np.argmin(np.abs(q[ok] - qt))]) if len(ok) else int(np.argmin(dw))
+        goals.append(cand[k])
+        dwell.append(float(dw[k]))
+    ga, gb = goals
     if not float(np.hypot(*(gb - ga))) >= 4 * GOAL_TOLERANCE:
-        raise InvalidInputError(f"{recording.source}: goals", [ga.tolist(), gb.tolist()],
+        raise InvalidInputError(where, [ga.tolist(), gb.tolist()],
                                 f"two goals at least {4 * GOAL_TOLERANCE:g} m apart (people spread too little across "
                                 "their main direction for a shuttle)")
     return Shuttle(tuple(map(float, e)), tuple(map(float, n)), tuple(map(float, c)),  # type: ignore[arg-type]
-                   (tuple(map(float, ga)), tuple(map(float, gb))))  # type: ignore[arg-type]
+                   (tuple(map(float, ga)), tuple(map(float, gb))), (dwell[0], dwell[1]))  # type: ignore[arg-type]
 
 
 # --------------------------------------------------------------------------------------------

@@ -298,16 +298,27 @@ def test_shuttle_goals_across_the_walking_direction(tmp_path):
     assert abs(s.direction[1]) < 0.02 and abs(abs(s.direction[0]) - 1.0) < 1e-3
     (ax, ay), (bx, by) = s.goals
     assert abs(ax - bx) < 0.2 and abs(ax - s.centre[0]) < 0.1          # on the perpendicular through the centre
-    ys = np.concatenate([p[:, 1] for p in r.positions])
-    xs = np.concatenate([p[:, 0] for p in r.positions])
-    near = np.abs(xs - s.centre[0]) <= C.GOAL_BAND
-    lo, hi = np.quantile(ys[near], C.GOAL_QUANTILES)
+    mid = np.vstack([(p[1:] + p[:-1]) / 2 for p in r.positions])       # walking segments' midpoints
+    near = np.abs(mid[:, 0] - s.centre[0]) <= C.GOAL_BAND
+    lo, hi = np.quantile(mid[near, 1], C.GOAL_QUANTILES)
     assert sorted([ay, by]) == pytest.approx([lo, hi], abs=0.05)
     assert -3.0 < min(ay, by) < max(ay, by) < 5.0 and max(ay, by) - min(ay, by) > 4.0
-    # everyone on one line: no shuttle across it
+    assert s.dwell == (0.0, 0.0)
+    # someone standing for a long time on the lower goal: it moves away from them, across
+    y_low = min(ay, by)
+    stand = [(10 * k, 99, s.centre[0] + 0.2, y_low) for k in range(60)]
+    r2 = C.load_obsmat(write(tmp_path, "stand.txt", rows + stand))
+    s2 = C.shuttle_goals(r2)
+    g_low = min(s2.goals, key=lambda g: g[1])
+    assert abs(g_low[1] - y_low) > C.DWELL_RADIUS - 0.2 - 0.05 and max(s2.dwell) <= C.DWELL_MAX
+    assert abs(g_low[0] - s2.centre[0]) < 0.2
+    # everyone on one line: no shuttle across it; nobody walking: no direction
     flat = C.load_obsmat(write(tmp_path, "flat.txt", [(10 * k, 1, 0.5 * k, 0.0) for k in range(30)]))
     with pytest.raises(InvalidInputError, match="goals"):
         C.shuttle_goals(flat)
+    still = C.load_obsmat(write(tmp_path, "still.txt", [(10 * k, i, i, 0.0) for k in range(3) for i in range(3)]))
+    with pytest.raises(InvalidInputError, match="nobody walks"):
+        C.shuttle_goals(still)
 
 
 @pytest.mark.parametrize("name", list(C.SCENES))
@@ -319,6 +330,7 @@ def test_shipped_goals_inside_the_scene(name):
         assert np.all(P.min(0) < g) and np.all(g < P.max(0))
     d = np.subtract(*s.goals)
     assert abs(float(d @ np.array(s.direction))) < 1e-9 and float(np.hypot(*d)) > 3.0
+    assert max(s.dwell) <= C.DWELL_MAX                 # nobody stands on a goal for long
 
 
 # -- exact pieces -----------------------------------------------------------------------------
