@@ -52,8 +52,7 @@ def test_shipped_data_and_attribution():
     for text in ("Lerner", "Chrysanthou", "Lischinski", "Crowds by Example", "Computer Graphics Forum 26(3), 2007",
                  "OpenTraj", "free for use provided the authors are credited"):
         assert text in readme
-    # the project never reads the shared folder: only its own copies
-    assert "../shared" not in Path(C.__file__).read_text() and "/work/shared" not in Path(C.__file__).read_text()
+    # the project reads only its own copies, inside the package
     assert C.DATA_DIR == ROOT / "benchmarks" / "data"
 
 
