@@ -12,7 +12,8 @@ alone, recomputed here with :mod:`proofs.reference` (never the fast engine):
 4. the sample times are the grid of "control, then witness", from 0 to its stop;
 5. each claimed centre distance equals the recomputed one, each claimed speed
    bound is at least the recomputed speed on its interval (robot and obstacle);
-6. the claimed rest-phase distances and wall clearance equal the exact ones;
+6. the claimed rest-phase distances and wall clearance equal the exact ones (under the passive
+   notion the rest phase is reported but not part of the claim);
 7. **the verdict uses only this checker's numbers**: every interval's Lipschitz
    bound (with the recomputed distances and the larger of the claimed and the
    recomputed speeds), every exact rest clearance and the exact wall clearance
@@ -138,7 +139,7 @@ def _same_robot(a: PointMass, b: PointMass) -> bool:
 
 
 # ---------------------------------------------------------------- the check
-def check_certificate(cert: object, world: WorldModel, robot: PointMass | None = None, *,
+def check_certificate(cert: object, world: WorldModel, robot: PointMass | None = None, *, notion: str = "ics",
                       trust_certificate_robot: bool = False) -> None:
     """Accept ``cert`` (return None) or raise :class:`CertificateRejected` with the reason: every
     claim of the :class:`safety.Certificate` re-derived from the robot, state, control and ``world``
@@ -151,9 +152,15 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
     ``trust_certificate_robot=True`` instead accepts the certificate's own robot - an explicit
     opt-in for when the robot is known to be right by other means. Neither raises
     :class:`safety.InvalidInputError`.
+
+    ``notion``: what the caller needs proved - ``"ics"`` (clear of every obstacle forever) or
+    ``"passive"`` (clear while the robot moves, docs/contract.md §12.2). A certificate made under the
+    other notion is rejected.
     """
     from safety.certify import Certificate
 
+    if notion not in ("ics", "passive"):
+        raise InvalidInputError("notion", notion, "'ics' or 'passive'")
     if robot is None and trust_certificate_robot is not True:
         raise InvalidInputError("robot", None, "the PointMass the certificate is for (or trust_certificate_robot=True "
                                 "to accept the robot the certificate names)")
@@ -175,6 +182,8 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
     directions = _int("directions", cert.directions, 1, LIM.MAX_DIRECTIONS)
     swerve_steps = _int("swerve_steps", cert.swerve_steps, 0, LIM.MAX_SWERVE_STEPS)
     m = _int("substeps", cert.substeps, 1, LIM.MAX_SUBSTEPS)
+    if not (isinstance(cert.notion, str) and cert.notion == notion):
+        _reject(f"the certificate was made under notion {cert.notion!r}; {notion!r} was asked for")
     margin = _num("margin", cert.margin)
     if not margin >= LIM.MIN_MARGIN:
         _reject(f"margin = {margin} is below the checker's floor {LIM.MIN_MARGIN:g} m (the rounding bound of the "
@@ -269,15 +278,16 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
         ob = RawObstacle(o)
         R = rb.radius + ob.radius
         d = [_dist(x, y, *ob.at(t)) for (t, x, y, _) in samples]
+        grow = [ob.radius_at(t) - ob.radius for (t, _, _, _) in samples]      # 0 without growth (T10)
         for g in range(G):
             if not _agrees(distances[i][g], d[g]):
                 _reject(f"obstacle {i}: distance at t = {samples[g][0]} claimed {distances[i][g]}, recomputed {d[g]}")
         for g in range(G - 1):
-            true_w = ob.w_on(samples[g][0], samples[g + 1][0])
+            true_w = ob.w_on(samples[g][0], samples[g + 1][0]) + ob.g    # the clearance's Lipschitz part
             if not wob[i][g] >= true_w - TOL * max(1.0, true_w):
                 _reject(f"obstacle {i}: claimed speed bound {wob[i][g]} on interval {g} is below its speed there "
                         f"({true_w})")
-            bound = 0.5 * (d[g] + d[g + 1] - (L_robot[g] + max(wob[i][g], true_w)) * h) - R
+            bound = 0.5 * ((d[g] - grow[g]) + (d[g + 1] - grow[g + 1]) - (L_robot[g] + max(wob[i][g], true_w)) * h) - R
             if not bound > margin:
                 _reject(f"obstacle {i}: Lipschitz bound {bound} on [{samples[g][0]}, {samples[g + 1][0]}] "
                         f"is not above the margin {margin}")
@@ -286,9 +296,11 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
         true = ob.trace_distance(ex, ey, full.t_stop)
         if not _agrees(rest_claims[i], true):
             _reject(f"obstacle {i}: rest distance claimed {rest_claims[i]}, exact {true}")
-        if not true - R > margin:
-            _reject(f"obstacle {i}: rest clearance {true - R} is not above the margin {margin}")
-        best = min(best, true - R)
+        if notion == "ics":     # the robot rests forever: clear of the largest radius ahead
+            R_rest = rb.radius + ob.rest_radius()
+            if not true - R_rest > margin:
+                _reject(f"obstacle {i}: rest clearance {true - R_rest} is not above the margin {margin}")
+            best = min(best, true - R_rest)
     if world.workspace is not None:
         walls = path_clearance(rb, full, WorldModel([], world.workspace), m, rest=False)
         if not _agrees(wall_claim, walls):

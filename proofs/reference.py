@@ -72,6 +72,10 @@ class RawObstacle:
 
     def __init__(self, pred: object):
         self.radius = float(pred.radius)  # type: ignore[attr-defined]
+        # the growth law r(t) = min(radius + g t, cap) (cap inf: unbounded), read from the raw fields
+        self.g = float(getattr(pred, "growth", 0.0))
+        cap = getattr(pred, "max_radius", None)
+        self.cap = INF if cap is None else float(cap)
         if isinstance(pred, LinearPrediction):
             self.kind = "linear"
             self.p = [float(x) for x in pred.position0]
@@ -110,6 +114,14 @@ class RawObstacle:
             if self.t[i + 1] > t0:
                 w = max(w, _dist(*self.q[i], *self.q[i + 1]) / (self.t[i + 1] - self.t[i]))
         return w
+
+    def radius_at(self, t: float) -> float:
+        """``min(radius + g t, cap)``: the disk's radius at model time ``t``."""
+        return self.radius if self.g == 0.0 else min(self.radius + self.g * t, self.cap)
+
+    def rest_radius(self) -> float:
+        """The largest radius ever reached: what a robot resting forever must clear."""
+        return self.radius if self.g == 0.0 else self.cap
 
     def w_on(self, ta: float, tb: float) -> float:
         """A bound on the speed during ``[ta, tb]``: the speeds of the pieces of motion that overlap it
@@ -237,7 +249,10 @@ def _maneuver_path(robot: PointMass, fam: BrakingManeuvers, state, j: int, k: in
 
 def path_clearance(robot: PointMass, path: Path, world: WorldModel, substeps: int, rest: bool = True,
                    t0: float = 0.0) -> float:
-    """``c(e)`` of a path whose first period starts at model time ``t0`` (module docstring)."""
+    """``c(e)`` of a path whose first period starts at model time ``t0`` (module docstring). With a
+    growing obstacle the clearance ``d(t) - r_A - r_i(t)`` is Lipschitz with ``L + w_i + g_i`` and each
+    sample uses the radius at its time (T10); the rest phase clears the largest radius ahead.
+    ``rest=False``: the moving phase and walls only (the passive notion, or a transition)."""
     m = substeps
     h = path.dt / m
     r = float(robot.radius)
@@ -254,13 +269,14 @@ def path_clearance(robot: PointMass, path: Path, world: WorldModel, substeps: in
     samples.append((t0 + len(path.periods) * path.dt, ex, ey, math.hypot(evx, evy)))
     for ob in obstacles:
         R = r + ob.radius
-        w = ob.w_from(t0)
-        d = [_dist(sx, sy, *ob.at(st)) for st, sx, sy, _ in samples]
+        w = ob.w_from(t0) + ob.g
+        # each distance less the radius's growth at its time (0 without growth)
+        d = [_dist(sx, sy, *ob.at(st)) - (ob.radius_at(st) - ob.radius) for st, sx, sy, _ in samples]
         for g in range(len(samples) - 1):
             L = max(samples[g][3], samples[g + 1][3]) + w
             best = min(best, 0.5 * (d[g] + d[g + 1] - L * h) - R)
         if rest:
-            best = min(best, ob.trace_distance(ex, ey, t0 + path.t_stop) - R)
+            best = min(best, ob.trace_distance(ex, ey, t0 + path.t_stop) - r - ob.rest_radius())
     ws = world.workspace
     if ws is not None:
         xs, ys = [ex], [ey]
@@ -285,9 +301,13 @@ class ReferenceChecker:
     ``margin`` outside ``[MIN_MARGIN, 1e3]`` m."""
 
     def __init__(self, robot: PointMass, maneuvers: BrakingManeuvers | None = None, *,
-                 substeps: int = DEFAULT_SUBSTEPS, margin: float = DEFAULT_MARGIN):
+                 substeps: int = DEFAULT_SUBSTEPS, margin: float = DEFAULT_MARGIN, notion: str = "ics"):
         if not isinstance(robot, PointMass):
             raise InvalidInputError("robot", robot, "a PointMass")
+        if notion not in ("ics", "passive"):
+            raise InvalidInputError("notion", notion, "'ics' or 'passive'")
+        #: "ics": a maneuver must clear the obstacles forever; "passive": while the robot moves
+        self.notion = notion
         self.robot = robot
         self.maneuvers = BrakingManeuvers() if maneuvers is None else maneuvers
         if not isinstance(self.maneuvers, BrakingManeuvers):
@@ -332,7 +352,12 @@ class ReferenceChecker:
         not in E(s) (module docstring). Raises :class:`InvalidInputError` as :meth:`maneuver_path`,
         or for a prediction of a user-defined kind."""
         path, ok = self.maneuver_path(state, maneuver)
-        return path_clearance(self.robot, path, world, self.substeps, t0=float(t0)) if ok else -INF
+        if not ok:
+            return -INF
+        if self.notion == "ics" and any(RawObstacle(o).rest_radius() == INF for o in world.obstacles):
+            raise InvalidInputError("world.obstacles[i].max_radius", None, "a cap on a growing radius under "
+                                    "notion='ics' (nothing resting forever can clear an unbounded disk)")
+        return path_clearance(self.robot, path, world, self.substeps, rest=self.notion == "ics", t0=float(t0))
 
     def transition_clearance(self, state: ArrayLike, control: ArrayLike, world: WorldModel) -> float:
         """Clearance bound [m] of one period under ``control`` [m/s^2] (``control`` is not checked
@@ -346,8 +371,11 @@ class ReferenceChecker:
         path.push(float(control[0]), float(control[1]))  # type: ignore[index, arg-type]
         c = path_clearance(self.robot, path, world, self.substeps, rest=False)
         if s[2] == 0.0 and s[3] == 0.0 and float(control[0]) == 0.0 and float(control[1]) == 0.0:  # type: ignore[index, arg-type]
+            if self.notion == "passive":
+                return INF                 # the robot does not move: nothing during it is the robot's
             r = float(self.robot.radius)
-            still = min([RawObstacle(o).window_distance(s[0], s[1], float(self.robot.dt)) - r - o.radius
+            T = float(self.robot.dt)
+            still = min([RawObstacle(o).window_distance(s[0], s[1], T) - r - RawObstacle(o).radius_at(T)
                          for o in world.obstacles] + [INF])
             ws = world.workspace
             if ws is not None:

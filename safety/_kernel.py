@@ -259,21 +259,22 @@ def _sample(px, py, vx, vy, ux, uy, tau):
 
 
 @njit(cache=True, fastmath=False)
-def cull(px, py, S, D, g0, G, B, w, R, margin, h, act):
+def cull(px, py, S, D, g0, G, B, w, R, rho, margin, h, act):
     """Broad phase (T8) for every path from ``p`` whose speed stays ``<= S`` and whose displacement
     stays ``<= D``: on the samples ``g = 0 .. G-1`` (grid columns ``g0 + g``),
     ``|p(t_g) - b_i(t_g)| >= e_g = |b_i(t_g) - p| - min(S g h, D)``, so every interval bound of obstacle
     ``i`` is at least ``min_g (e_g + e_{g+1} - (S + w_i) h) / 2 - R_i``. Obstacles whose bound exceeds
-    the margin are left out; the others are written to ``act``. Returns (number kept, least bound of
+    the margin are left out; the others are written to ``act``. ``rho[i, col]``: the growth of
+    obstacle ``i``'s radius at that column, subtracted from every distance (T10; 0 without growth). Returns (number kept, least bound of
     those left out - ``inf`` if none): the caller folds that bound into every clearance it reports."""
     N = R.shape[0]
     n = 0
     low = np.inf
     for i in range(N):
         lb = np.inf
-        e_prev = norm(B[i, g0, 0] - px, B[i, g0, 1] - py)
+        e_prev = norm(B[i, g0, 0] - px, B[i, g0, 1] - py) - rho[i, g0]
         for g in range(1, G):
-            e = norm(B[i, g0 + g, 0] - px, B[i, g0 + g, 1] - py) - min(S * (g * h), D)
+            e = norm(B[i, g0 + g, 0] - px, B[i, g0 + g, 1] - py) - rho[i, g0 + g] - min(S * (g * h), D)
             b = 0.5 * (e_prev + e - (S + w[i]) * h) - R[i]
             e_prev = e
             if b < lb:
@@ -290,12 +291,14 @@ def cull(px, py, S, D, g0, G, B, w, R, margin, h, act):
 
 
 @njit(cache=True, fastmath=False)
-def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, margin, B, g0, G, w, R,
+def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, margin, B, g0, G, w, R, rho,
                  act, nact, work, qbuf, info, clr, has_ws, ws, rad):
     """The moving phase of one path, with early exit: ``(fx, fy)`` for ``nfirst`` periods, ``(sx, sy)``
     for ``k`` periods, then (``brake``) braking to rest. Robot time ``t_g = g h`` meets grid column
     ``g0 + g``; obstacles ``act[:nact]`` only; ``clr`` the bound so far; ``work`` (3, N) and ``qbuf``
-    (m + 1, 3) scratch; on an obstacle failure ``info`` receives (obstacle, interval index).
+    (m + 1, 3) scratch; on an obstacle failure ``info`` receives (obstacle, interval index). Every
+    distance is less ``rho[i, column]``, the growth of the obstacle's radius then (T10), and ``w``
+    holds speed bound plus growth rate (the Lipschitz constant of the clearance's obstacle part).
 
     Period by period, each obstacle is first tested over the whole period: with ``L'`` the larger
     end-point speed (robot speed is convex on a period), every distance in the period is at least
@@ -311,7 +314,7 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
     h = dt / m
     for ii in range(nact):
         i = act[ii]
-        work[0, i] = norm(px - B[i, g0, 0], py - B[i, g0, 1])
+        work[0, i] = norm(px - B[i, g0, 0], py - B[i, g0, 1]) - rho[i, g0]
     g = 0
     period = 0
     xlo = px
@@ -332,7 +335,7 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
         fine = False
         for ii in range(nact):       # the whole-period test
             i = act[ii]
-            d_end = norm(npx - B[i, col_end, 0], npy - B[i, col_end, 1])
+            d_end = norm(npx - B[i, col_end, 0], npy - B[i, col_end, 1]) - rho[i, col_end]
             work[1, i] = d_end
             lw = Lp + w[i]
             low = 0.5 * (work[0, i] + d_end - lw * dt) - R[i] - 0.5 * lw * h
@@ -359,7 +362,8 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
                 d0 = work[0, i]
                 for sub in range(1, min(m + 1, first_bad)):
                     if sub < m:
-                        d1 = norm(qbuf[sub, 0] - B[i, g0 + g + sub, 0], qbuf[sub, 1] - B[i, g0 + g + sub, 1])
+                        d1 = (norm(qbuf[sub, 0] - B[i, g0 + g + sub, 0], qbuf[sub, 1] - B[i, g0 + g + sub, 1])
+                              - rho[i, g0 + g + sub])
                     else:
                         d1 = work[1, i]
                     bound = 0.5 * (d0 + d1 - (max(qbuf[sub - 1, 2], qbuf[sub, 2]) + w[i]) * h) - R[i]
@@ -414,7 +418,7 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
 
 
 @njit(cache=True, fastmath=False)
-def _probe(px, py, vx, vy, k, sx, sy, a, dt, m, margin, B, g0, G, w, R, i, gq):
+def _probe(px, py, vx, vy, k, sx, sy, a, dt, m, margin, B, g0, G, w, R, rho, i, gq):
     """Is the T1 bound of some interval ``gq - 2 .. gq + 2`` of maneuver "``(sx, sy)`` for ``k`` periods,
     then brake" against obstacle ``i`` at most the margin? The arithmetic of :func:`moving_phase`
     (periods integrated up to the ones holding those intervals), so a True is a genuine failure of
@@ -445,8 +449,8 @@ def _probe(px, py, vx, vy, k, sx, sy, a, dt, m, margin, B, g0, G, w, R, i, gq):
                     x1, y1, s1 = _sample(px, py, vx, vy, ux, uy, (sub + 1) * h)
                 else:
                     x1, y1, s1 = npx, npy, norm(nvx, nvy)
-                d0 = norm(x0 - B[i, g0 + g, 0], y0 - B[i, g0 + g, 1])
-                d1 = norm(x1 - B[i, g0 + g + 1, 0], y1 - B[i, g0 + g + 1, 1])
+                d0 = norm(x0 - B[i, g0 + g, 0], y0 - B[i, g0 + g, 1]) - rho[i, g0 + g]
+                d1 = norm(x1 - B[i, g0 + g + 1, 0], y1 - B[i, g0 + g + 1, 1]) - rho[i, g0 + g + 1]
                 if 0.5 * (d0 + d1 - (max(s0, s1) + w[i]) * h) - R[i] <= margin:
                     return True
         px, py, vx, vy = npx, npy, nvx, nvy
@@ -485,12 +489,13 @@ def reach(speed, a, dt, vmax, kmax):
 
 
 @njit(cache=True, fastmath=False)
-def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0, w, R, has_ws, ws,
+def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0, w, R, rho, Rr, has_ws, ws,
                  ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b,
                  mem, latest=False):
     """Return (index into order of the first certified maneuver or -1, its clearance, maneuvers evaluated,
     latest failure time) for ``state`` at model time ``t0`` (grid column ``g0``; ``G`` samples from there
-    bound every maneuver).
+    bound every maneuver). ``rho``: the radii's growth on the grid; ``Rr``: ``r_A +`` each obstacle's
+    largest radius ahead, what the rest phase must clear (``-inf``: the passive notion, no rest test).
 
     The broad phase (:func:`cull`) runs once the first maneuver has failed (a warm-started check
     usually needs no more). ``mem[id]`` = (obstacle, interval) where maneuver ``id = j (K + 1) + k``
@@ -540,7 +545,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
     rest_first = False
     for oi in range(order.shape[0]):
         if not culled and oi > 0:
-            nact, low = cull(state[0], state[1], S, D, g0, G, B, w, R, margin, h, act)
+            nact, low = cull(state[0], state[1], S, D, g0, G, B, w, R, rho, margin, h, act)
             culled = True
         j = order[oi, 0]
         k = order[oi, 1]
@@ -556,7 +561,8 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
             gq = mem[mid, 1]
             pq = (gq + 2) // m       # the last interval the probe may find
             if (not latest or pq * dt + (gq + 2 - pq * m) * h <= best_t) and _probe(
-                    state[0], state[1], state[2], state[3], k, ux_sw, uy_sw, a, dt, m, margin, B, g0, G, w, R, oq, gq):
+                    state[0], state[1], state[2], state[3], k, ux_sw, uy_sw, a, dt, m, margin, B, g0, G, w, R, rho,
+                    oq, gq):
                 continue      # fails (with latest: first failure no later than that interval <= best_t)
         # The rest phase first, when that is likely to decide sooner: after a maneuver that failed
         # only there (the stop points of neighbouring maneuvers lie on the same future paths), and,
@@ -566,14 +572,14 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
             qx, qy, qp, fine = _stop_point(pre[j, k, 0], pre[j, k, 1], pre[j, k, 2], pre[j, k, 3], k, ux_sw, uy_sw,
                                            a, dt, m, G, k)
             if fine and (not latest or qp * dt <= best_t):
-                fails, rc = _rest_fails(qx, qy, t0 + qp * dt, R, margin, hot_rest, ray_t, ray_o, ray_v, ray_dir,
+                fails, rc = _rest_fails(qx, qy, t0 + qp * dt, Rr, margin, hot_rest, ray_t, ray_o, ray_v, ray_dir,
                                         seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
                 if fails or not min(low, rc) > margin:
                     continue          # fails (with latest: no later than t_stop <= best_t)
                 info[0] = -1
                 status, clr, fail_t, px, py, vx, vy, period = moving_phase(
                     state[0], state[1], state[2], state[3], 0, 0.0, 0.0, k, ux_sw, uy_sw, True, a, dt, m, margin,
-                    B, g0, G, w, R, act, nact, work, qbuf, info, min(low, rc), has_ws, ws, rad)
+                    B, g0, G, w, R, rho, act, nact, work, qbuf, info, min(low, rc), has_ws, ws, rad)
                 if info[0] >= 0:
                     mem[mid, 0] = info[0]
                     mem[mid, 1] = info[1]
@@ -587,14 +593,14 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
         info[0] = -1
         status, clr, fail_t, px, py, vx, vy, period = moving_phase(
             state[0], state[1], state[2], state[3], 0, 0.0, 0.0, k, ux_sw, uy_sw, True, a, dt, m, margin,
-            B, g0, G, w, R, act, nact, work, qbuf, info, low, has_ws, ws, rad)
+            B, g0, G, w, R, rho, act, nact, work, qbuf, info, low, has_ws, ws, rad)
         if info[0] >= 0:
             mem[mid, 0] = info[0]
             mem[mid, 1] = info[1]
         if status == 2:
             return -2, 0.0, oi, -np.inf   # grid too short (caller grows it)
         if status == 0:
-            rc = _rest_clearance(px, py, t0 + period * dt, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_first,
+            rc = _rest_clearance(px, py, t0 + period * dt, Rr, margin, ray_t, ray_o, ray_v, ray_dir, seg_first,
                                  seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
             if rc < clr:
                 clr = rc
@@ -609,7 +615,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
 
 @njit(cache=True, fastmath=False)
 def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, rad, m, margin, units, order, B,
-                     G, w, w1, R, has_ws, ws, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
+                     G, w, w1, R, rho, Rr, has_ws, ws, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
                      seg_ta, seg_tb, seg_a, seg_b):
     """ICS-AVOID's admissibility test over ``controls`` in their order (docs/contract.md §7): the first ``u``
     (with ``usable[u]``) whose transition bound during ``[0, dt]`` exceeds the margin - or, for a
@@ -641,7 +647,7 @@ def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, r
         uy = controls[c, 1]
         status, tc, ft, px, py, vx, vy, per = moving_phase(
             state[0], state[1], state[2], state[3], 1, ux, uy, 0, 0.0, 0.0, False, a, dt, m, margin,
-            B, 0, m + 1, w, R, act, N, work, qbuf, info, np.inf, has_ws, ws, rad)
+            B, 0, m + 1, w, R, rho, act, N, work, qbuf, info, np.inf, has_ws, ws, rad)
         if status == 2:
             return -2, -1, 0.0, 0.0, checked
         if want[c] and status == 1:
@@ -655,7 +661,7 @@ def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, r
         s1 = np.array([nx, ny, nvx, nvy])
         checked += 1
         lat = want[c] and status == 0
-        idx, clr, n, late = check_kernel(s1, a, dt, vmax, rad, m, margin, units, order, B, m, G, dt, w1, R, has_ws,
+        idx, clr, n, late = check_kernel(s1, a, dt, vmax, rad, m, margin, units, order, B, m, G, dt, w1, R, rho, Rr, has_ws,
                                          ws, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
                                          seg_ta, seg_tb, seg_a, seg_b, mem, lat)
         if idx == -2:

@@ -40,12 +40,18 @@ FORMAT = "ics-certificate/2"
 #: The most a certificate's JSON text may weigh before it is parsed (bytes).
 MAX_JSON_BYTES = 64 << 20
 _KEYS = {"format", "robot", "directions", "swerve_steps", "substeps", "margin", "state", "control", "next_state",
-         "witness", "world_digest", "times", "robot_speed_bounds", "obstacle_speed_bounds", "distances",
+         "witness", "world_digest", "times", "notion", "robot_speed_bounds", "obstacle_speed_bounds", "distances",
          "rest_point", "rest_distances", "wall_clearance", "clearance"}
 
 
 def _enc(x: float) -> float | str:
     return x if math.isfinite(x) else repr(float(x))
+
+
+def _notion(x: object) -> str:
+    if not (isinstance(x, str) and x in ("ics", "passive")):
+        raise InvalidInputError("certificate.notion", x, "'ics' or 'passive'")
+    return x
 
 
 def _unbounded(field: str, x: object) -> float:
@@ -94,6 +100,7 @@ class Certificate:
     directions: int
     swerve_steps: int
     substeps: int
+    notion: str                        # "ics" (clear forever) or "passive" (clear while moving)
     margin: float
     state: np.ndarray                  # (4,)
     control: np.ndarray                # (2,)
@@ -102,7 +109,8 @@ class Certificate:
     world_digest: str
     times: np.ndarray                  # (G,) model times of the samples, 0 .. t_stop
     robot_speed_bounds: np.ndarray     # (G-1,) max robot speed on each sample interval
-    obstacle_speed_bounds: np.ndarray  # (N, G-1) w_i bounding b_i's speed on each sample interval
+    obstacle_speed_bounds: np.ndarray  # (N, G-1) w_i + g_i: b_i's speed bound plus its radius's growth
+    #                                     rate on each sample interval (the Lipschitz part of obstacle i)
     distances: np.ndarray              # (N, G) |p(t_g) - b_i(t_g)|
     rest_point: np.ndarray             # (2,) where the robot comes to rest
     rest_distances: np.ndarray         # (N,) exact distance from rest_point to the trace of b_i after t_stop
@@ -121,7 +129,7 @@ class Certificate:
         """JSON-ready record of every field (``format`` ``ics-certificate/2``); see :meth:`from_dict`."""
         return {
             "format": FORMAT, "robot": self.robot.to_dict(), "directions": self.directions,
-            "swerve_steps": self.swerve_steps, "substeps": self.substeps, "margin": self.margin,
+            "swerve_steps": self.swerve_steps, "substeps": self.substeps, "notion": self.notion, "margin": self.margin,
             "state": self.state.tolist(), "control": self.control.tolist(), "next_state": self.next_state.tolist(),
             "witness": list(self.witness), "world_digest": self.world_digest, "times": self.times.tolist(),
             "robot_speed_bounds": self.robot_speed_bounds.tolist(),
@@ -169,6 +177,7 @@ class Certificate:
             swerve_steps=V.integer("certificate.swerve_steps", d["swerve_steps"], minimum=0,
                                    maximum=LIM.MAX_SWERVE_STEPS),
             substeps=V.integer("certificate.substeps", d["substeps"], minimum=1, maximum=LIM.MAX_SUBSTEPS),
+            notion=_notion(d["notion"]),
             margin=V.real("certificate.margin", d["margin"]),
             state=_floats("certificate.state", d["state"], 4), control=_floats("certificate.control", d["control"], 2),
             next_state=_floats("certificate.next_state", d["next_state"], 4),
@@ -191,12 +200,13 @@ class Certificate:
         d = strict_json("certificate JSON", text)
         return cls.from_dict(d)
 
-    def check(self, world: WorldModel, robot: PointMass | None = None, *, trust_certificate_robot: bool = False) -> None:
+    def check(self, world: WorldModel, robot: PointMass | None = None, *, notion: str = "ics",
+              trust_certificate_robot: bool = False) -> None:
         """Re-verify with the independent checker against ``world`` (returns None, or raises
         ``proofs.CertificateRejected`` with the reason); see :func:`proofs.check_certificate` for
         ``robot`` and ``trust_certificate_robot`` (without either it raises :class:`InvalidInputError`)."""
         from proofs import check_certificate  # the checker lives apart from the engine
-        check_certificate(self, world, robot=robot, trust_certificate_robot=trust_certificate_robot)
+        check_certificate(self, world, robot=robot, notion=notion, trust_certificate_robot=trust_certificate_robot)
 
 
 def _no_constant(name: str) -> None:
@@ -340,22 +350,25 @@ def build_certificate(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np
     if N:
         B = frame.obs_pos
         dist = np.hypot(pos[None, :, 0] - B[..., 0], pos[None, :, 1] - B[..., 1])              # (N, G)
-        bound = 0.5 * (dist[:, :-1] + dist[:, 1:] - (lspeed[None, :] + w) * h) - frame.R[:, None]
+        grown = dist - frame.rho                       # distances less each radius's growth (T10)
+        bound = 0.5 * (grown[:, :-1] + grown[:, 1:] - (lspeed[None, :] + w) * h) - frame.R[:, None]
         cw = checker._compiled_world(world, P) if checker.compiled else None
         if cw is not None:           # exact distances (no lower-bound shortcut: enough = inf), compiled
             from ._kernel import rest_distances
-            rest = rest_distances(float(end[0]), float(end[1]), float(times[-1]), *cw[5])
+            rest = rest_distances(float(end[0]), float(end[1]), float(times[-1]), *cw[7])
         elif frame.pack is not None:
             rest = frame.pack.rest_distances(end[None, :2], np.array([times[-1]]), np.full(N, np.inf))[0]
         else:
             rest = np.array([float(o.trace_distances(end[None, :2], np.array([times[-1]]))[0]) for o in obs])
-        clearance = min(float(bound.min()) if bound.size else np.inf, float((rest - frame.R).min()))
+        # the rest phase clears the largest radius ahead; under the passive notion it is not part of
+        # the claim (R_rest = -inf), though its exact distances are still reported
+        clearance = min(float(bound.min()) if bound.size else np.inf, float((rest - frame.R_rest).min()))
     else:
         dist, rest = np.zeros((0, len(times))), np.zeros(0)
     walls = float(checker._walls(_path_plan(starts if P else end[None, :], ctrls, end), np.array([0]), world)[0])
     clearance = min(clearance, walls)
     return Certificate(robot=robot, directions=fam.directions, swerve_steps=fam.swerve_steps, substeps=m,
-                       margin=checker.margin, state=s.copy(), control=u.copy(), next_state=s1, witness=witness,
+                       notion=checker.notion, margin=checker.margin, state=s.copy(), control=u.copy(), next_state=s1, witness=witness,
                        world_digest=world.digest(), times=times, robot_speed_bounds=lspeed, obstacle_speed_bounds=w,
                        distances=dist, rest_point=end[:2].copy(), rest_distances=rest, wall_clearance=walls,
                        clearance=float(clearance))

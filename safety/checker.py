@@ -75,10 +75,12 @@ class _Frame:
 
     times: np.ndarray        # (G,) sample times of a path, from its start
     obs_pos: np.ndarray      # (N, G, 2) obstacle centres at model times t0 + times
-    w: np.ndarray            # (N,)
+    w: np.ndarray            # (N,) speed bounds plus growth: the Lipschitz constant of b_i and of r_i
     R: np.ndarray            # (N,) r_A + r_i
     pack: "_Pack | None"     # packed traces, or None to call each prediction
-    t0: float = 0.0          # model time of the path's start (a whole number of periods)
+    t0: float                # model time of the path's start (a whole number of periods)
+    rho: np.ndarray          # (N, G) growth of each radius at t0 + times: r_i(t) - r_i(0)
+    R_rest: np.ndarray       # (N,) r_A + the largest radius ahead; -inf: the rest is not checked
 
 
 def _boxes(a: np.ndarray, b: np.ndarray, offs: np.ndarray, has: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -205,12 +207,19 @@ class ICSChecker:
     engine; ``compiled`` (a bool) selects the compiled engine when the world packs.
     A state is in ICS_E when no maneuver of E(s) has a clearance bound ``c(e) > margin`` (module
     docstring; the paper's §II.C, ICS checking with braking maneuvers).
+
+    ``notion``: ``"ics"`` (default) - a maneuver must be collision-free for all ``t >= 0``, rest
+    forever included; ``"passive"`` - only while the robot moves, ``[0, t_stop]`` (Fraichard's
+    passive motion safety, docs/contract.md §12.2: a collision can then only happen with the robot
+    at rest). p-ICS_E ⊆ ICS_E: the passive notion certifies more states and promises less.
     Raises :class:`InvalidInputError` for any out-of-range parameter.
     """
 
+    NOTIONS = ("ics", "passive")
+
     def __init__(self, robot: PointMass, maneuvers: BrakingManeuvers | None = None, *,
                  substeps: int = DEFAULT_SUBSTEPS, margin: float = DEFAULT_MARGIN, chunk: int = 16,
-                 compiled: bool = True):
+                 compiled: bool = True, notion: str = "ics"):
         if not isinstance(robot, PointMass):
             raise InvalidInputError("robot", robot, "a PointMass")
         maneuvers = BrakingManeuvers() if maneuvers is None else maneuvers
@@ -223,6 +232,10 @@ class ICSChecker:
         self.chunk = V.integer("chunk", chunk, minimum=1, maximum=1 << 20)
         #: use the compiled engine (:mod:`safety._kernel`) in :meth:`check` when the world packs
         self.compiled = V.boolean("compiled", compiled)
+        if not (isinstance(notion, str) and notion in self.NOTIONS):
+            raise InvalidInputError("notion", notion, "'ics' or 'passive'")
+        #: the safety notion: "ics" (collision-free forever) or "passive" (while moving)
+        self.notion = notion
         self._max_at = int(LIM.MAX_TIME / robot.dt)
         self._orders: dict = {}
         #: where each maneuver last failed (obstacle, interval), read and written by the compiled
@@ -334,7 +347,7 @@ class ICSChecker:
         """What the compiled engine needs of ``world`` with a grid of at least ``periods`` periods:
         ``(B, w, R, has_ws, ws, trace data)`` (cached per model; ``w`` the speed bounds from model
         time ``at dt`` on), or None when it cannot be packed."""
-        key = ("compiled", self.robot.dt, self.substeps, self.robot.radius, at)
+        key = ("compiled", self.robot.dt, self.substeps, self.robot.radius, at, self.notion)
         got = world._cache.get(key)
         if got is not None and got[0] >= periods:       # the hot path: nothing to prepare
             return got[1]
@@ -366,7 +379,8 @@ class ICSChecker:
             kd = (ws is not None, wsa, trace)
             world._cache["kernel"] = kd
         grid = world._cache[("grid", self.robot.dt, self.substeps)]
-        out = (grid[2], _speeds_from(world, at * self.robot.dt) if at else frame.w, frame.R) + kd
+        out = (grid[2], _speeds_from(world, at * self.robot.dt) if at else frame.w, frame.R, grid[5],
+               frame.R_rest) + kd
         world._cache[key] = (grid[0], out)
         return out
 
@@ -413,13 +427,13 @@ class ICSChecker:
         cw = self._compiled_world(world, periods + at, at)
         if cw is None:
             return None
-        B, w, R, has_ws, wsa, trace = cw
+        B, w, R, rho, Rr, has_ws, wsa, trace = cw
         m = self.substeps
         vmax = -1.0 if robot.v_max is None else robot.v_max
         # ignores: ``_units`` is set in __post_init__; mypy cannot match ``*trace`` (12 arrays) followed
         # by more positional arguments against the compiled function's signature
         idx, clr, n, late = _kernel.check_kernel(s, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin, fam._units,  # type: ignore[attr-defined, call-arg]
-                                         order, B, at * m, periods * m + 1, at * robot.dt, w, R, has_ws, wsa, *trace,
+                                         order, B, at * m, periods * m + 1, at * robot.dt, w, R, rho, Rr, has_ws, wsa, *trace,
                                          self._mem, latest)
         if idx == -2:  # pragma: no cover - the period bound above is generous
             return None
@@ -456,12 +470,12 @@ class ICSChecker:
         if state[2] == 0.0 and state[3] == 0.0:
             rest = np.all(controls == 0.0, axis=1)
             if rest.any():
-                still[rest] = stationary_clearance(robot, state[:2], world, robot.dt)
+                still[rest] = self._still(state, world)
         periods = self._periods(float(sp1[usable].max()))
         cw = self._compiled_world(world, periods + 1)
         if cw is None:
             return None
-        B, w, R, has_ws, wsa, trace = cw
+        B, w, R, rho, Rr, has_ws, wsa, trace = cw
         w1 = _speeds_from(world, robot.dt)
         order = self._order(hint)
         m = self.substeps
@@ -470,7 +484,7 @@ class ICSChecker:
         out = np.full(controls.shape[0], np.nan) if scores is None else scores
         c, oi, clr, tc, n = _kernel.first_admissible(np.asarray(state, float), np.ascontiguousarray(controls, float), still, usable,
                                              want, out, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin,
-                                             self.maneuvers._units, order, B, periods * m + 1, w, w1, R,  # type: ignore[attr-defined]
+                                             self.maneuvers._units, order, B, periods * m + 1, w, w1, R, rho, Rr,  # type: ignore[attr-defined]
                                              has_ws, wsa, *trace)
         if c == -2:  # pragma: no cover - the period bound is generous
             return None
@@ -522,8 +536,16 @@ class ICSChecker:
         if still.any():
             # a robot at rest that stays at rest: the exact distance to each obstacle's path during
             # [0, dt] (T2 on a window), which is never below the rest clearance of the brake (T6)
-            clr = np.where(still, np.maximum(clr, stationary_clearance(self.robot, state[:2], world, self.robot.dt)), clr)
+            clr = np.where(still, np.maximum(clr, self._still(state, world)), clr)
         return clr
+
+    def _still(self, state: NDArray[np.float64], world: WorldModel) -> float:
+        """The transition clearance of a robot at rest that stays at rest for a period: the exact
+        window clearance (:func:`stationary_clearance`); ``inf`` under the passive notion (the robot
+        does not move, so no collision during it is the robot's)."""
+        if self.notion == "passive":
+            return float("inf")
+        return stationary_clearance(self.robot, state[:2], world, self.robot.dt)
 
     def plan_clearances(self, plan: ManeuverPlan, world: WorldModel, rest: bool = True) -> NDArray[np.float64]:
         """Clearance lower bounds [m] of every row of ``plan`` (no early exit), shape (M,); ``rest=False``
@@ -568,7 +590,7 @@ class ICSChecker:
                 times = frame.times[:G]
                 for i in range(frame.obs_pos.shape[0]):
                     B = frame.obs_pos[i, :G]
-                    d = np.hypot(pos[..., 0] - B[None, :, 0], pos[..., 1] - B[None, :, 1])
+                    d = np.hypot(pos[..., 0] - B[None, :, 0], pos[..., 1] - B[None, :, 1]) - frame.rho[i, :G]
                     bound = 0.5 * (d[:, :-1] + d[:, 1:] - (lspeed + frame.w[i]) * h) - frame.R[i]
                     bad = live & (bound <= self.margin)
                     first = np.where(bad.any(axis=1), times[np.argmax(bad, axis=1)], np.inf)
@@ -642,17 +664,42 @@ class ICSChecker:
             t = np.append((np.arange(P)[:, None] * dt + np.arange(m)[None, :] * h).ravel(), P * dt)
             obs = world.obstacles
             pos = world.centres(t)
-            w = np.array([o.speed_bound for o in obs], dtype=float)
+            g = _growths(world)
+            w = np.array([o.speed_bound for o in obs], dtype=float) + g
             rad = np.array([o.radius for o in obs], dtype=float)
             if "pack" not in world._cache:
                 world._cache["pack"] = _Pack.build(world)
-            cached = (P, t, pos, w, rad)
+            rho = np.zeros((len(obs), t.shape[0]))
+            for i in np.nonzero(g)[0]:        # r_i(t) - r_i(0) = min(g t, cap - r) (docs/contract.md §12.1)
+                o = obs[i]
+                rho[i] = np.minimum(g[i] * t, np.inf if o.max_radius is None else o.max_radius - o.radius)
+            cached = (P, t, pos, w, rad, rho)
             world._cache[key] = cached
-        P, t, pos, w, rad = cached
+        P, t, pos, w, rad, rho = cached
         G = periods * m + 1
         if at:
             w = _speeds_from(world, at * dt)
-        return _Frame(t[:G], pos[:, at * m: at * m + G], w, self.robot.radius + rad, world._cache["pack"], at * dt)
+        return _Frame(t[:G], pos[:, at * m: at * m + G], w, self.robot.radius + rad, world._cache["pack"], at * dt,
+                      rho[:, at * m: at * m + G], self._rest_radii(world))
+
+    def _rest_radii(self, world: WorldModel) -> np.ndarray:
+        """``r_A +`` each obstacle's largest radius from now on (the rest phase must clear it forever),
+        or ``-inf`` everywhere under the passive notion (a collision at rest is not the robot's)."""
+        key = ("rest radii", self.robot.radius, self.notion)
+        got = world._cache.get(key)
+        if got is None:
+            if self.notion == "passive":
+                got = np.full(len(world.obstacles), -np.inf)
+            else:
+                got = self.robot.radius + np.array([o.rest_radius for o in world.obstacles], dtype=float)
+                if np.isinf(got).any():
+                    i = int(np.argmax(np.isinf(got)))
+                    raise InvalidInputError(f"world.obstacles[{i}].max_radius", None, "a cap on the radius of a "
+                                            "growing prediction under notion='ics': a disk that grows without bound "
+                                            "swallows every resting point, so no state could be certified (give "
+                                            "max_radius, or use notion='passive')")
+            world._cache[key] = got
+        return got
 
     def _clearances(self, plan: ManeuverPlan, idx: np.ndarray, world: WorldModel, frame: _Frame,
                     rest: bool = True) -> np.ndarray:
@@ -688,7 +735,8 @@ class ICSChecker:
                 # broad phase (T8): |p(t_g) - b(t_g)| >= |b(t_g) - p0| - rho_c on every sample
                 p0 = plan.starts[0, idx[0], :2]
                 rho = np.hypot(pos[..., 0] - p0[0], pos[..., 1] - p0[1]).max(axis=1)          # (C,)
-                dB = np.hypot(B[..., 0] - p0[0], B[..., 1] - p0[1]).min(axis=1)               # (N,)
+                # (with growth, the distances less each radius's growth rho_i(t_g): T10)
+                dB = (np.hypot(B[..., 0] - p0[0], B[..., 1] - p0[1]) - frame.rho[:, :G]).min(axis=1)  # (N,)
                 lower = (dB[None, :] - rho[:, None] - 0.5 * (lspeed.max(axis=1)[:, None] + frame.w[None, :]) * h
                          - frame.R[None, :])                                                   # (C, N)
                 near = lower <= self.margin
@@ -697,7 +745,7 @@ class ICSChecker:
                 ci, oi = np.nonzero(near)
                 if len(ci):
                     diff = pos[ci] - B[oi]                                                      # (K, G, 2)
-                    d = np.hypot(diff[..., 0], diff[..., 1])
+                    d = np.hypot(diff[..., 0], diff[..., 1]) - frame.rho[oi, :G]
                     L = lspeed[ci] + frame.w[oi, None]
                     bound = 0.5 * (d[:, :-1] + d[:, 1:] - L * h) - frame.R[oi, None]
                     bound = np.where(live[ci], bound, np.inf).min(axis=1)                       # (K,)
@@ -715,11 +763,12 @@ class ICSChecker:
             return np.full(len(idx), np.inf)
         stops = plan.stops[idx]
         t_stop = frame.t0 + (plan.n_periods[idx] * self.robot.dt).astype(float)
+        R = frame.R_rest                                  # the largest radius ahead (-inf: passive)
         if frame.pack is not None:
-            d = frame.pack.rest_distances(stops, t_stop, frame.R + self.margin)
+            d = frame.pack.rest_distances(stops, t_stop, R + self.margin)
         else:
             d = np.stack([o.trace_distances(stops, t_stop) for o in world.obstacles], axis=1)
-        return (d - frame.R[None, :]).min(axis=1)
+        return (d - R[None, :]).min(axis=1)
 
     def _walls(self, plan: ManeuverPlan, idx: np.ndarray, world: WorldModel) -> np.ndarray:
         ws = world.workspace
@@ -745,9 +794,19 @@ class ICSChecker:
                                   ws.xmax - hi[:, 0] - r, ws.ymax - hi[:, 1] - r])
 
 
+def _growths(world: WorldModel) -> np.ndarray:
+    """Each obstacle's growth rate ``g_i`` [m/s] (0 for a certain prediction), cached per model."""
+    got = world._cache.get("growth")
+    if got is None:
+        got = np.array([float(getattr(o, "growth", 0.0)) for o in world.obstacles], dtype=float)
+        world._cache["growth"] = got
+    return got
+
+
 def _speeds_from(world: WorldModel, t0: float) -> np.ndarray:
-    """The obstacles' speed bounds for ``t >= t0`` (cached per model): the model shifted to ``t0``
-    would use these, so a check at ``t0`` is as tight as one on the shifted model."""
+    """The obstacles' speed bounds for ``t >= t0`` plus their growth rates (cached per model): the
+    Lipschitz constants the model shifted to ``t0`` would use, so a check at ``t0`` is as tight as
+    one on the shifted model."""
     key = ("w", t0)
     got = world._cache.get(key)
     if got is None:
@@ -761,6 +820,9 @@ def _speeds_from(world: WorldModel, t0: float) -> np.ndarray:
             got = _kernel.speeds_from(t0, *motion[:6], base, tail)  # type: ignore[call-arg]
         else:
             got = np.array([o.speed_bound_from(t0) for o in world.obstacles], dtype=float)
+        g = _growths(world)
+        if g.any():
+            got = got + g
         world._cache[key] = got
     return got
 
@@ -777,12 +839,13 @@ def stationary_clearance(robot: PointMass, point: NDArray[np.float64], world: Wo
         ts = np.concatenate([[0.0], bps, [T]])
         b = o.positions(ts)
         a0, b0 = b[:-1], b[1:]
+        grown = o.radius_at(T) if hasattr(o, "radius_at") else o.radius   # the largest radius on the window
         ab = b0 - a0
         ap = point[None, :] - a0
         den = np.einsum("ki,ki->k", ab, ab)
         t = np.clip(np.where(den > 0, np.einsum("ki,ki->k", ap, ab) / np.where(den > 0, den, 1.0), 0.0), 0.0, 1.0)
         r = ap - t[:, None] * ab
-        best = min(best, float(np.hypot(r[:, 0], r[:, 1]).min()) - robot.radius - o.radius)
+        best = min(best, float(np.hypot(r[:, 0], r[:, 1]).min()) - robot.radius - grown)
     ws = world.workspace
     if ws is not None:
         x, y, rad = float(point[0]), float(point[1]), robot.radius

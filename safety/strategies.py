@@ -33,10 +33,10 @@ from . import _validate as V
 from .checker import ICSChecker
 from .errors import InvalidInputError
 from .robot import PointMass
-from .world import LinearPrediction, PeriodicPrediction, Prediction, SampledPrediction, WorldModel, Workspace
+from .world import prediction_from_dict, LinearPrediction, PeriodicPrediction, Prediction, SampledPrediction, WorldModel, Workspace
 
 __all__ = ["robots", "workspaces", "linear_predictions", "sampled_predictions", "periodic_predictions",
-           "predictions", "worlds", "states", "non_ics_states", "controls", "data"]
+           "predictions", "uncertain", "worlds", "states", "non_ics_states", "controls", "data"]
 
 data = st.data
 Region = tuple[float, float, float, float]
@@ -175,14 +175,31 @@ def predictions(region: object = DEFAULT_REGION, max_speed: float = 5.0, kinds: 
     return st.one_of([table[k](region, max_speed, radius) for k in kinds])
 
 
+def uncertain(prediction: Prediction, growth: float, max_radius: float | None) -> Prediction:
+    """``prediction`` (a built-in kind) with the growth law ``r(t) = min(r + growth t, max_radius)``."""
+    d = prediction.to_dict()
+    d["growth"], d["max_radius"] = growth, max_radius
+    return prediction_from_dict(d)
+
+
 def worlds(region: object = DEFAULT_REGION, max_obstacles: int = 4, max_speed: float = 5.0,
            kinds: tuple[str, ...] = KINDS, walls: bool | None = None,
-           radius: tuple[float, float] = (0.3, 2.0)) -> st.SearchStrategy[WorldModel]:
+           radius: tuple[float, float] = (0.3, 2.0), growth: tuple[float, float] | None = None,
+           uncapped: bool = False) -> st.SearchStrategy[WorldModel]:
     """World models of up to ``max_obstacles`` predictions; ``walls`` True/False forces the
-    workspace on/off (``None``: either). Raises :class:`InvalidInputError` for a bad argument."""
+    workspace on/off (``None``: either). ``growth`` (low, high) [m/s]: uncertain predictions whose
+    radius grows at a rate drawn from it (0 allowed), capped at 0 to 3 m more than the radius (or,
+    with ``uncapped``, sometimes not capped at all); docs/contract.md §12.1. Raises
+    :class:`InvalidInputError` for a bad argument."""
     reg = _region(region)
     n = V.integer("max_obstacles", max_obstacles, minimum=0)
-    obs = st.lists(predictions(reg, max_speed, kinds, radius), max_size=n)
+    base = predictions(reg, max_speed, kinds, radius)
+    if growth is not None:
+        lo, hi = _range("growth", *growth)
+        caps = (st.none() | _fl(0.0, 3.0)) if uncapped else _fl(0.0, 3.0)
+        base = st.builds(lambda o, g, c: uncertain(o, g, None if c is None else o.radius + c),
+                         base, st.just(0.0) | _fl(lo, hi), caps)
+    obs = st.lists(base, max_size=n)
     if walls is None:
         ws = workspaces(reg)
     elif walls:

@@ -93,6 +93,33 @@ def _velocity(field: str, value: object) -> np.ndarray:
     return v
 
 
+def _growth(self: "Prediction", growth: object, max_radius: object) -> None:
+    """Validate and set the growth law (``growth >= 0`` m/s, ``max_radius`` None or ``>= radius``)."""
+    g = V.real("prediction.growth", growth, nonnegative=True, maximum=LIM.MAX_SPEED)
+    cap = None if max_radius is None else V.real("prediction.max_radius", max_radius, positive=True,
+                                                 maximum=LIM.MAX_RADIUS)
+    if cap is not None and not cap >= self.radius:
+        raise InvalidInputError("prediction.max_radius", cap, f"a cap >= the radius {self.radius}")
+    object.__setattr__(self, "growth", g)
+    object.__setattr__(self, "max_radius", cap)
+
+
+def _growth_dict(o: "Prediction") -> dict:
+    """The growth keys of a record: present only for an uncertain prediction (older records and
+    digests of certain ones are unchanged)."""
+    if o.growth == 0.0 and o.max_radius is None:
+        return {}
+    return {"growth": o.growth, "max_radius": o.max_radius}
+
+
+def _regrown(new: "Prediction", old: "Prediction", dt: float) -> "Prediction":
+    """``new`` (the shifted motion) with the growth law of ``old`` seen from ``dt``: radius ``r(dt)``."""
+    object.__setattr__(new, "radius", old.radius_at(dt))
+    object.__setattr__(new, "growth", old.growth)
+    object.__setattr__(new, "max_radius", old.max_radius)
+    return new
+
+
 def _shift(dt: object) -> float:
     """The argument of ``shifted``: a time ``0 <= dt <= MAX_TIME`` (one rule for every kind)."""
     return V.real("shifted(dt)", dt, nonnegative=True, maximum=LIM.MAX_TIME)
@@ -134,6 +161,26 @@ class Prediction(ABC):
     checker accept any subclass, certificates only the three built-in kinds."""
 
     radius: float
+    #: ``g`` [m/s]: the disk's radius grows as ``r(t) = min(radius + g t, max_radius)`` (an uncertain
+    #: prediction, docs/contract.md §12.1); 0 for a certain one.
+    growth: float = 0.0
+    #: the cap of the growing radius [m]; ``None``: unbounded (when ``growth > 0``).
+    max_radius: float | None = None
+
+    def radius_at(self, t: float) -> float:
+        """``r(t) = min(radius + growth t, max_radius)`` [m] at model time ``t >= 0`` [s]."""
+        if self.growth == 0.0:
+            return self.radius
+        r = self.radius + self.growth * t
+        return r if self.max_radius is None else min(r, self.max_radius)
+
+    @property
+    def rest_radius(self) -> float:
+        """The largest radius the disk ever reaches [m]: ``radius`` without growth, else ``max_radius``
+        (``inf`` when uncapped) - what the rest phase must clear, forever."""
+        if self.growth == 0.0:
+            return self.radius
+        return math.inf if self.max_radius is None else self.max_radius
 
     @property
     @abstractmethod
@@ -195,11 +242,15 @@ class LinearPrediction(Prediction):
     position0: np.ndarray
     velocity: np.ndarray
     radius: float
+    growth: float = 0.0
+    max_radius: float | None = None
 
-    def __init__(self, position: ArrayLike, velocity: ArrayLike, radius: float):
+    def __init__(self, position: ArrayLike, velocity: ArrayLike, radius: float, growth: float = 0.0,
+                 max_radius: float | None = None):
         object.__setattr__(self, "position0", V.array("prediction.position", position, (2,), maximum=LIM.MAX_COORDINATE))
         object.__setattr__(self, "velocity", _velocity("prediction.velocity", velocity))
         object.__setattr__(self, "radius", _radius(radius))
+        _growth(self, growth, max_radius)
 
     @property
     def start(self) -> NDArray[np.float64]:
@@ -232,12 +283,14 @@ class LinearPrediction(Prediction):
 
     def shifted(self, dt: float) -> "LinearPrediction":
         """See :meth:`Prediction.shifted`: the start moves to ``position + velocity * dt``."""
-        return LinearPrediction(self.position0 + _shift(dt) * self.velocity, self.velocity, self.radius)
+        dt = _shift(dt)
+        new = LinearPrediction(self.position0 + dt * self.velocity, self.velocity, self.radius)
+        return _regrown(new, self, dt)  # type: ignore[return-value]
 
     def to_dict(self) -> dict:
         """See :meth:`Prediction.to_dict`: ``{"kind": "linear", "position", "velocity", "radius"}``."""
         return {"kind": "linear", "position": self.position0.tolist(), "velocity": self.velocity.tolist(),
-                "radius": self.radius}
+                "radius": self.radius, **_growth_dict(self)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -260,9 +313,11 @@ class SampledPrediction(Prediction):
     samples: np.ndarray
     radius: float
     tail_velocity: np.ndarray
+    growth: float = 0.0
+    max_radius: float | None = None
 
     def __init__(self, times: ArrayLike, positions: ArrayLike, radius: float,
-                 tail_velocity: ArrayLike | None = None):
+                 tail_velocity: ArrayLike | None = None, growth: float = 0.0, max_radius: float | None = None):
         if hasattr(times, "__len__") and len(times) > LIM.MAX_SAMPLES:  # type: ignore[arg-type]
             raise InvalidInputError("prediction.times", f"{len(times)} samples", f"at most {LIM.MAX_SAMPLES} samples")  # type: ignore[arg-type]
         t = V.array("prediction.times", times, (None,), maximum=LIM.MAX_TIME)
@@ -293,6 +348,7 @@ class SampledPrediction(Prediction):
                                     f"moves at {speeds[i]:.6g} m/s; the valid range, docs/choices.md \"Limits\")")
         w = max([float(math.hypot(tv[0], tv[1]))] + speeds.tolist())
         object.__setattr__(self, "_w", w)
+        _growth(self, growth, max_radius)
 
     def speed_bound_from(self, t0: float) -> float:
         """See :meth:`Prediction.speed_bound_from`: the largest of the tail speed and the speeds of the
@@ -382,7 +438,7 @@ class SampledPrediction(Prediction):
             # times stay strictly increasing (the motion moves by at most w * ulp(t), far below the margin)
             live = np.concatenate([[True], np.diff(times) > 0.0])
             times, pos = times[live], pos[live]
-        return SampledPrediction._trusted(times, pos, self.radius, self.tail_velocity)
+        return _regrown(SampledPrediction._trusted(times, pos, self.radius, self.tail_velocity), self, dt)  # type: ignore[return-value]
 
     @classmethod
     def _trusted(cls, times: np.ndarray, samples: np.ndarray, radius: float, tail: np.ndarray,
@@ -409,7 +465,7 @@ class SampledPrediction(Prediction):
         """See :meth:`Prediction.to_dict`: ``{"kind": "sampled", "times", "positions", "radius",
         "tail_velocity"}``."""
         return {"kind": "sampled", "times": self.times.tolist(), "positions": self.samples.tolist(),
-                "radius": self.radius, "tail_velocity": self.tail_velocity.tolist()}
+                "radius": self.radius, "tail_velocity": self.tail_velocity.tolist(), **_growth_dict(self)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -430,10 +486,13 @@ class PeriodicPrediction(Prediction):
     speed: float
     radius: float
     phase: float = 0.0
+    growth: float = 0.0
+    max_radius: float | None = None
     if TYPE_CHECKING:   # set in __init__ (not a dataclass field: it would change the repr)
         length: float = field(init=False)
 
-    def __init__(self, vertices: ArrayLike, speed: float, radius: float, phase: float = 0.0):
+    def __init__(self, vertices: ArrayLike, speed: float, radius: float, phase: float = 0.0, growth: float = 0.0,
+                 max_radius: float | None = None):
         if hasattr(vertices, "__len__") and len(vertices) > LIM.MAX_SAMPLES:  # type: ignore[arg-type]
             raise InvalidInputError("prediction.vertices", f"{len(vertices)} vertices", f"at most {LIM.MAX_SAMPLES} vertices")  # type: ignore[arg-type]
         v = V.array("prediction.vertices", vertices, (None, 2), maximum=LIM.MAX_COORDINATE)
@@ -454,6 +513,7 @@ class PeriodicPrediction(Prediction):
         object.__setattr__(self, "_closed", closed)
         object.__setattr__(self, "_cum", cum)
         object.__setattr__(self, "length", length)
+        _growth(self, growth, max_radius)
         self.trace_pieces()   # computed once, shared by every shifted copy
 
     @property
@@ -525,17 +585,18 @@ class PeriodicPrediction(Prediction):
         new.__dict__.update(self.__dict__)
         phase = self.phase + self.speed * dt
         object.__setattr__(new, "phase", float(phase) % self.length)
-        return new
+        return _regrown(new, self, dt)  # type: ignore[return-value]
 
     def to_dict(self) -> dict:
         """See :meth:`Prediction.to_dict`: ``{"kind": "periodic", "vertices", "speed", "radius",
         "phase"}``."""
         return {"kind": "periodic", "vertices": self.vertices.tolist(), "speed": self.speed,
-                "radius": self.radius, "phase": self.phase}
+                "radius": self.radius, "phase": self.phase, **_growth_dict(self)}
 
 
 #: The prediction kinds a serialised world, a certificate and the independent checker know, by
-#: their ``kind`` key, with the exact keys of each record. A user-defined :class:`Prediction` works
+#: their ``kind`` key, with the exact keys of each record (plus ``growth`` and ``max_radius``, both or
+#: neither, for an uncertain prediction). A user-defined :class:`Prediction` works
 #: with the checker and the filter, but cannot be serialised or certified (it is refused up front).
 BUILTIN_KINDS = {"linear": {"kind", "position", "velocity", "radius"},
                  "sampled": {"kind", "times", "positions", "radius", "tail_velocity"},
@@ -549,13 +610,15 @@ def prediction_from_dict(d: object) -> Prediction:
     kind = d.get("kind") if isinstance(d, dict) else None
     if not isinstance(kind, str) or kind not in BUILTIN_KINDS:
         raise InvalidInputError("prediction.kind", kind, "one of 'linear', 'sampled', 'periodic'")
-    _keys(f"prediction ({kind})", d, BUILTIN_KINDS[kind])
     assert isinstance(d, dict)
+    keys = BUILTIN_KINDS[kind] | ({"growth", "max_radius"} if "growth" in d or "max_radius" in d else set())
+    _keys(f"prediction ({kind})", d, keys)
+    g = {"growth": d["growth"], "max_radius": d["max_radius"]} if "growth" in keys else {}
     if kind == "linear":
-        return LinearPrediction(d["position"], d["velocity"], d["radius"])
+        return LinearPrediction(d["position"], d["velocity"], d["radius"], **g)
     if kind == "sampled":
-        return SampledPrediction(d["times"], d["positions"], d["radius"], d["tail_velocity"])
-    return PeriodicPrediction(d["vertices"], d["speed"], d["radius"], d["phase"])
+        return SampledPrediction(d["times"], d["positions"], d["radius"], d["tail_velocity"], **g)
+    return PeriodicPrediction(d["vertices"], d["speed"], d["radius"], d["phase"], **g)
 
 
 def is_builtin(o: object) -> bool:
@@ -740,8 +803,11 @@ def _flt(x) -> bytes:
 
 
 def _raw_bytes(o: "Prediction", out: list) -> None:
-    """``_canonical(_raw(o))`` written directly for the built-in kinds (keys in sorted order)."""
-    if isinstance(o, LinearPrediction):
+    """``_canonical(_raw(o))`` written directly for the built-in kinds (keys in sorted order); an
+    uncertain prediction (growth keys) by the generic encoder."""
+    if o.growth != 0.0 or o.max_radius is not None:
+        _canonical(_raw(o), out)
+    elif isinstance(o, LinearPrediction):
         out += [b"{kind:slinear;position:", _arr(o.position0), b"radius:", _flt(o.radius), b"velocity:",
                 _arr(o.velocity), b"}"]
     elif isinstance(o, SampledPrediction):
@@ -757,10 +823,12 @@ def _raw_bytes(o: "Prediction", out: list) -> None:
 def _raw(o: Prediction) -> dict:
     """A prediction's defining data, arrays kept as arrays (for :meth:`WorldModel.digest`)."""
     if isinstance(o, LinearPrediction):
-        return {"kind": "linear", "position": o.position0, "velocity": o.velocity, "radius": o.radius}
+        return {"kind": "linear", "position": o.position0, "velocity": o.velocity, "radius": o.radius,
+                **_growth_dict(o)}
     if isinstance(o, SampledPrediction):
         return {"kind": "sampled", "times": o.times, "positions": o.samples, "radius": o.radius,
-                "tail_velocity": o.tail_velocity}
+                "tail_velocity": o.tail_velocity, **_growth_dict(o)}
     if isinstance(o, PeriodicPrediction):
-        return {"kind": "periodic", "vertices": o.vertices, "speed": o.speed, "radius": o.radius, "phase": o.phase}
+        return {"kind": "periodic", "vertices": o.vertices, "speed": o.speed, "radius": o.radius, "phase": o.phase,
+                **_growth_dict(o)}
     return o.to_dict()

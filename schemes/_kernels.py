@@ -17,7 +17,7 @@ from safety._kernel import cull, moving_phase, norm, reach
 
 
 @njit(cache=True, fastmath=False)
-def tvdw_scan(state, controls, a, dt, rad, m, margin, B, G, w, R, has_ws, ws):
+def tvdw_scan(state, controls, a, dt, rad, m, margin, B, G, w, R, rho, has_ws, ws):
     """TVDW (docs/contract.md §7): the first control whose path "``u`` for one period, then brake to rest" has a
     clearance bound above the margin over the moving phase only (look-ahead ``t_B``). Returns
     (index or -1, its clearance, controls evaluated); (-2, ...) if the grid is too short. The broad
@@ -33,10 +33,10 @@ def tvdw_scan(state, controls, a, dt, rad, m, margin, B, G, w, R, has_ws, ws):
     S, D = reach(math.hypot(state[2], state[3]), a, dt, -1.0, 1)
     for c in range(controls.shape[0]):
         if c == 1:
-            nact, low = cull(state[0], state[1], S, D, 0, G, B, w, R, margin, h, act)
+            nact, low = cull(state[0], state[1], S, D, 0, G, B, w, R, rho, margin, h, act)
         status, clr, ft, px, py, vx, vy, per = moving_phase(
             state[0], state[1], state[2], state[3], 1, controls[c, 0], controls[c, 1], 0, 0.0, 0.0, True,
-            a, dt, m, margin, B, 0, G, w, R, act, nact, work, qbuf, info, low, has_ws, ws, rad)
+            a, dt, m, margin, B, 0, G, w, R, rho, act, nact, work, qbuf, info, low, has_ws, ws, rad)
         if status == 2:
             return -2, 0.0, c + 1
         if status == 0:

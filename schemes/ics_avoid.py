@@ -48,9 +48,11 @@ class ICSAvoid(Scheme):
     name = "ICS-AVOID"
 
     def __init__(self, robot: PointMass, maneuvers: BrakingManeuvers | None = None, *,
-                 substeps: int = 4, margin: float = DEFAULT_MARGIN, compiled: bool = True, **kw):
+                 substeps: int = 4, margin: float = DEFAULT_MARGIN, compiled: bool = True, notion: str = "ics", **kw):
         super().__init__(robot, **kw)
-        self.checker = ICSChecker(robot, maneuvers, substeps=substeps, margin=margin, compiled=compiled)
+        # notion "passive": next states need only be passively safe (docs/contract.md §12.2)
+        self.checker = ICSChecker(robot, maneuvers, substeps=substeps, margin=margin, compiled=compiled,
+                                  notion=notion)
         self._hint: tuple[int, int] | None = None
 
     def reset(self) -> None:

@@ -35,7 +35,7 @@ def _forged(state, control, witness, world, robot=ROBOT, **numbers):
     times = np.array([p * robot.dt + i * robot.dt / m for p in range(P) for i in range(m)] + [P * robot.dt])
     N = len(world.obstacles)
     nan = math.nan
-    fields = dict(robot=robot, directions=16, swerve_steps=10, substeps=m, margin=1e-6,
+    fields = dict(robot=robot, directions=16, swerve_steps=10, substeps=m, notion="ics", margin=1e-6,
                   state=np.array(state, float), control=np.array(control, float), next_state=np.array(first.end),
                   witness=tuple(witness), world_digest=world.digest(), times=times,
                   robot_speed_bounds=np.full(G - 1, nan), obstacle_speed_bounds=np.full((N, G - 1), nan),
