@@ -25,7 +25,11 @@ from schemes import Scheme
 
 from .scenario import Scenario, world_model
 
-__all__ = ["RunResult", "simulate", "period_contacts"]
+__all__ = ["RunResult", "simulate", "period_contacts", "period_violations"]
+
+#: An excess of the true disk over the model's disk [m] counted as a model violation (the rounding of
+#: re-evaluating the same motion is ~1e-14 m).
+VIOLATION_TOL = 1e-9
 
 
 @dataclass
@@ -43,6 +47,12 @@ class RunResult:
     no_admissible_steps: int
     decision_ms_median: float
     decision_ms_p99: float
+    #: steps in which some obstacle's true disk left the disk the model promised for that period
+    #: (docs/contract.md §12.3)
+    model_violations: int = 0
+    #: contacts in a step whose control was certified (admissible) with no violation by that
+    #: obstacle: a bug of the guarantee, 0 for ICS-AVOID and TVDW (whose transitions are certified)
+    certified_collisions_without_violation: int = 0
     trajectory: list | None = None     # [(t, x, y)] when recorded
     collision_times: list | None = None
 
@@ -84,6 +94,31 @@ def period_contacts(state: np.ndarray, u: np.ndarray, dt: float, radius: float, 
     return hits, wall
 
 
+def period_violations(model, truth, dt: float) -> np.ndarray:
+    """Which obstacles' true disks leave the model's disks during ``[0, dt]`` (bool array): the
+    excess ``|b_true(t) - b_model(t)| + r_true(t) - r_model(t)`` is convex between the motions'
+    breakpoints and the growth's cap (a convex norm of a piecewise-linear difference, less a concave
+    radius), so its maximum is at those times - computed there exactly, counted above
+    :data:`VIOLATION_TOL`."""
+    out = np.zeros(len(truth.obstacles), dtype=bool)
+    for i, (o, q) in enumerate(zip(truth.obstacles, model.obstacles)):
+        cuts = [0.0, dt]
+        for pred in (o, q):
+            b = pred.breakpoints(0.0, dt)
+            cuts += [] if b is None else list(b)
+            if pred.growth > 0.0 and pred.max_radius is not None:
+                tc = (pred.max_radius - pred.radius) / pred.growth
+                if 0.0 < tc < dt:
+                    cuts.append(tc)
+        ts = np.array(sorted(set(cuts)))
+        if o.breakpoints(0.0, dt) is None or q.breakpoints(0.0, dt) is None:
+            ts = np.linspace(0.0, dt, 201)   # not piecewise linear: a fine grid (never for built-ins)
+        gap = np.hypot(*(o.positions(ts) - q.positions(ts)).T)
+        excess = gap + np.array([o.radius_at(t) - q.radius_at(t) for t in ts])
+        out[i] = float(excess.max()) > VIOLATION_TOL
+    return out
+
+
 def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | None = None,
              record: bool = False) -> RunResult:
     """Run ``scheme`` on ``scenario`` with knowledge horizon ``t_f`` for ``duration`` seconds."""
@@ -97,6 +132,7 @@ def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | N
     goal_i = 0
     goals = scenario.goals
     in_contact = np.zeros(len(scenario.obstacles), dtype=bool)
+    violations = bug = 0
     wall_contact = False
     n_obs = n_wall = 0
     no_adm = 0
@@ -121,6 +157,10 @@ def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | N
         hits, wall = period_contacts(s, u, dt, robot.radius, truth)
         new = hits & ~in_contact
         n_obs += int(new.sum())
+        violated = period_violations(model, truth, dt)
+        violations += bool(violated.any())
+        if dec.admissible:      # the walls are static: never a violation
+            bug += int((new & ~violated).sum()) + int(wall and not wall_contact)
         if wall and not wall_contact:
             n_wall += 1
         if new.any() or (wall and not wall_contact):
@@ -144,4 +184,4 @@ def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | N
             goal_i += 1
     ms = np.array(times) * 1e3
     return RunResult(scheme.name, t_f, scenario.seed, T, n_obs + n_wall, n_obs, n_wall, goal_i, round(dist, 6), steps,
-                     no_adm, float(np.median(ms)), float(np.percentile(ms, 99)), traj, ctimes)
+                     no_adm, float(np.median(ms)), float(np.percentile(ms, 99)), violations, bug, traj, ctimes)

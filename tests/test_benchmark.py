@@ -207,3 +207,36 @@ def test_plots_are_made(tmp_path, scenario):
     plots.collisions_vs_tf(recs, tmp_path / "c.png")
     for n in ("w", "i", "t", "c"):
         assert (tmp_path / f"{n}.png").stat().st_size > 10_000
+
+
+def test_model_violations_and_the_bug_detector():
+    """docs/contract.md §12.3: the simulator counts model violations (the truth leaving the disks the
+    model promised for the period) and contacts in a certified step with no violation - a bug of the
+    guarantee. The paper's model is the truth on [t, t + t_F], so it never violates (t_F >= dt); a
+    "Constant" scheme that claims admissibility while driving into an obstacle is caught."""
+    from schemes import ICSAvoid, TVDW
+    sc = make_scenario(CFG, 1)
+    for scheme in (ICSAvoid(CFG.robot()), TVDW(CFG.robot())):
+        for t_f in (1.0, math.inf):
+            res = simulate(scheme, sc, t_f, duration=20.0)
+            assert res.model_violations == 0
+            assert res.certified_collisions_without_violation == 0
+    liar = simulate(Constant(CFG.robot(), [3.0, 0.0]), _custom([], [97.0, 50.0, 0.0, 0.0], duration=3.0), math.inf)
+    assert liar.certified_collisions_without_violation == 1          # the wall, "admissibly"
+    still = S.PeriodicPrediction([[52.0, 50.0], [52.5, 50.0]], 0.0, 1.0)
+    liar = simulate(Constant(CFG.robot(), [3.0, 0.0]), _custom([still], [48.0, 50.0, 0.0, 0.0], duration=2.0), math.inf)
+    assert liar.obstacle_collisions == 1 and liar.certified_collisions_without_violation == 1
+
+
+def test_period_violations_is_exact():
+    from benchmarks.simulate import period_violations
+    truth = S.WorldModel([S.LinearPrediction([0, 0], [1.0, 0.0], 0.5)])
+    same = S.WorldModel([S.LinearPrediction([0, 0], [1.0, 0.0], 0.5)])
+    assert not period_violations(same, truth, 0.1).any()
+    off = S.WorldModel([S.LinearPrediction([0, 0], [0.9, 0.0], 0.5)])               # 1 cm off at t = dt
+    assert period_violations(off, truth, 0.1).all()
+    grown = S.WorldModel([S.LinearPrediction([0, 0], [0.9, 0.0], 0.5, growth=0.11)])  # the disk absorbs it
+    assert not period_violations(grown, truth, 0.1).any()
+    turn = S.WorldModel([S.SampledPrediction([0, 0.05, 1.0], [[0, 0], [0.05, 0], [0.05, 0.95]], 0.5)])
+    late = S.WorldModel([S.SampledPrediction([0, 0.05, 1.0], [[0, 0], [0.05, 0], [1.0, 0.0]], 0.5)])
+    assert period_violations(late, turn, 0.1).all()        # they part at the knot inside the period
