@@ -226,3 +226,43 @@ def test_the_checker_itself_accounts_for_growth():
     forged = dataclasses.replace(cert, world_digest=growing.digest())
     with pytest.raises(CertificateRejected):
         check_certificate(forged, growing, ROBOT)
+
+
+@settings(max_examples=60)
+@given(sst.robots(), sst.worlds(max_speed=5.0, growth=(0.0, 1.0), walls=False, kinds=("linear", "sampled")),
+       st.sampled_from(["ics", "passive"]), st.data())
+def test_containment_form_of_the_kernel_theorem(robot, world, notion, data):
+    """T12: when the model at the next period is contained in the previous one (every disk, at every
+    time, inside the old one: here a centre offset |delta| with smaller radius, growth and cap), the
+    tail of the witness stays collision-free against it - checked by dense simulation."""
+    checker = S.ICSChecker(robot, notion=notion)
+    s = data.draw(sst.states(robot, world))
+    v = checker.check(s, world)
+    if v.is_ics:
+        return
+    plan = checker.maneuvers.plan(robot, s)
+    i = checker.maneuvers.index(v.witness)
+    u = plan.controls[0, i] if plan.n_periods[i] else np.zeros(2)
+    s1 = robot.step(s, u)
+    shifted = world.shifted(robot.dt)
+    inner = []
+    for o in shifted.obstacles:
+        shrink = data.draw(st.floats(0.0, 0.9)) * o.radius
+        ang = data.draw(st.floats(0.0, 2 * np.pi))
+        delta = shrink * np.array([np.cos(ang), np.sin(ang)])
+        d = o.to_dict()
+        if d["kind"] == "linear":
+            d["position"] = (np.array(d["position"]) + delta).tolist()
+        else:
+            d["positions"] = (np.array(d["positions"]) + delta).tolist()
+        d["radius"] = o.radius - shrink
+        if o.growth > 0:
+            d["growth"] = o.growth * data.draw(st.floats(0.0, 1.0))
+            d["max_radius"] = max(d["radius"], o.max_radius - shrink)
+        inner.append(S.prediction_from_dict(d))
+    contained = S.WorldModel(inner, shifted.workspace)
+    for t in np.linspace(0.0, 30.0, 61):      # the containment itself
+        for a, b in zip(contained.obstacles, shifted.obstacles):
+            assert np.hypot(*(a.position(t) - b.position(t))) + a.radius_at(t) <= b.radius_at(t) + 1e-9
+    tail = checker.maneuvers.tail(v.witness)
+    assert _dense_clearance(robot, checker.maneuvers, s1, tail, contained, notion) > 0.0
