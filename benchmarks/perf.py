@@ -6,7 +6,10 @@
 * the decision time of each scheme on states taken from a real benchmark run
   (t_F = 5 s), median and p99;
 * the safety filter's latency on such states, for a nominal that is admissible
-  and for one that must be corrected.
+  and for one that must be corrected;
+* ICS-AVOID among recorded people (UCY students03, ~40-60 present, docs/contract.md §15): the
+  time of building the tracker model (t_F = 0, growth) plus deciding, per period of a closed
+  loop, for both notions.
 
 Timings are ``time.perf_counter`` around each call; medians over many states (for
 the ICS check, each state's time is the median over several passes, see ``_timed``).
@@ -151,6 +154,37 @@ def filter_figures(config: BenchmarkConfig, seed: int, t_f: float, steps: int) -
     return {"nominal_admissible": f(kept), "corrected": f(corrected), "in_ics_e": in_ics}
 
 
+def crowd_figures(scene: str, steps: int, growth: float = 0.5, start: float = 20.0) -> dict:
+    """ICS-AVOID in a closed loop among the people of ``scene`` (t_F = 0, ``growth`` m/s; the ICS
+    notion capped at radius + 0.5 m): each period's model building + decision time, median and p99
+    [ms], and the number of people in the model."""
+    from .crowd import PERSON_RADIUS, crowd_model, crowd_robot, load_scene, make_crowd_scheme, shuttle_goals
+    rec = load_scene(scene)
+    robot = crowd_robot()
+    goals = shuttle_goals(rec).goals
+    out: dict = {}
+    for notion in ("passive", "ics"):
+        scheme = make_crowd_scheme("ICS-AVOID", robot, 0.0, notion=notion)
+        cap = None if notion == "passive" else PERSON_RADIUS + 0.5
+        s = np.array([goals[0][0], goals[0][1], 0.0, 0.0])
+        gi = 1
+        ms, people, no_adm = [], [], 0
+        for k in range(steps):
+            t = start + k * robot.dt
+            t0 = time.perf_counter()
+            model = crowd_model(rec, t, 0.0, growth, cap)
+            dec = scheme.decide(s, goals[gi], model)
+            ms.append((time.perf_counter() - t0) * 1e3)
+            people.append(len(model.obstacles))
+            no_adm += not dec.admissible
+            s = robot.step(s, np.asarray(dec.control, float))
+            if float(np.hypot(*(s[:2] - goals[gi]))) <= 0.5:
+                gi = 1 - gi
+        out[notion] = {"ms_median": float(np.median(ms)), "ms_p99": float(np.percentile(ms, 99)),
+                       "people_median": float(np.median(people)), "steps": steps, "no_admissible": no_adm}
+    return out
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.perf", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -159,6 +193,8 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=600, help="decision samples from one benchmark run")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=Path("results"))
+    p.add_argument("--crowd-steps", type=int, default=600,
+                   help="closed-loop periods of ICS-AVOID on students03 per notion (0: skip)")
     p.add_argument("--scaling-steps", type=int, default=150,
                    help="decisions per point of the obstacle-count and t_F sweeps (0: skip them)")
     a = p.parse_args(argv)
@@ -177,6 +213,8 @@ def main(argv=None) -> int:
     res["filter_tf5"] = filter_figures(cfg, a.seed, 5.0, a.steps // 2)
     if a.scaling_steps > 0:
         res["scaling"] = scaling_figures(a.seed, a.scaling_steps)
+    if a.crowd_steps > 0:
+        res["crowd_students03"] = crowd_figures("students03", a.crowd_steps)
     print("| ICS check | fast median (us) | fast p99 (us) | numpy engine median (us) | reference median (us) "
           "| fast / reference | verdicts agree | ICS_E share |")
     print("|---|---|---|---|---|---|---|---|")
@@ -205,6 +243,14 @@ def main(argv=None) -> int:
         for axis in ("obstacles", "t_f"):
             for k, r in res["scaling"][axis].items():
                 print(f"| {axis} | {k} | {r['ms_median']:.2f} | {r['ms_p99']:.2f} |")
+    if "crowd_students03" in res:
+        print()
+        print("| ICS-AVOID on students03 (t_F = 0, growth 0.5 m/s), model + decision | median (ms) | p99 (ms) "
+              "| people (median) | no admissible |")
+        print("|---|---|---|---|---|")
+        for k, r in res["crowd_students03"].items():
+            print(f"| {k} | {r['ms_median']:.2f} | {r['ms_p99']:.2f} | {r['people_median']:.0f} | "
+                  f"{r['no_admissible']}/{r['steps']} |")
     write_atomic(a.out / "perf.json", json.dumps(res, indent=1))
     print(f"\nwritten: {a.out / 'perf.json'}")
     return 0
