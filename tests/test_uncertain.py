@@ -266,3 +266,34 @@ def test_containment_form_of_the_kernel_theorem(robot, world, notion, data):
             assert np.hypot(*(a.position(t) - b.position(t))) + a.radius_at(t) <= b.radius_at(t) + 1e-9
     tail = checker.maneuvers.tail(v.witness)
     assert _dense_clearance(robot, checker.maneuvers, s1, tail, contained, notion) > 0.0
+
+
+@settings(max_examples=30)
+@given(sst.robots(v_max=(2.0, 5.0), allow_no_cap=False),
+       sst.worlds(max_obstacles=4, max_speed=3.0, kinds=("linear", "periodic"), walls=True, radius=(0.3, 0.8)),
+       st.sampled_from(["ics", "passive"]), st.floats(0.05, 0.5), st.data())
+def test_closed_loop_under_contained_models_never_collides(robot, truth, notion, growth, data):
+    """ICS-AVOID (either notion) driven by models that are the truth with growing disks, rebuilt each
+    period (so each model is contained in the previous one shifted: same centres, a smaller radius):
+    by T12 no collision for the ICS notion, and none while moving for the passive one - counted
+    exactly against the true motion."""
+    from benchmarks.simulate import period_contacts
+    from schemes import ICSAvoid
+
+    def model(world):
+        return S.WorldModel([sst.uncertain(o, growth, o.radius + 0.5 if notion == "ics" else None)
+                             for o in world.obstacles], world.workspace)
+
+    scheme = ICSAvoid(robot, notion=notion)
+    s = data.draw(sst.non_ics_states(scheme.checker, model(truth)))
+    goal = np.array(data.draw(st.tuples(st.floats(2.0, 18.0), st.floats(2.0, 18.0))))
+    for _ in range(80):
+        dec = scheme.decide(s, goal, model(truth))
+        u = np.asarray(dec.control, float)
+        hits, wall = period_contacts(s, u, robot.dt, robot.radius, truth)
+        moving = bool(np.any(s[2:]) or np.any(u))
+        if notion == "ics" or moving:
+            assert dec.admissible, "the kernel theorem under containment: always an admissible control"
+            assert not hits.any() and not wall
+        s = robot.step(s, u)
+        truth = truth.shifted(robot.dt)
