@@ -81,7 +81,8 @@ class NLVO(Scheme):
             b = o.positions(t)
             d = np.hypot(pos[..., 0] - b[None, :, 0], pos[..., 1] - b[None, :, 1])
             L = speed[:, None] + o.speed_bound
-            bound = 0.5 * (d[:, :-1] + d[:, 1:] - L * hs[None, :]) - (self.robot.radius + o.radius)
+            # an uncertain (growing) disk is taken at its largest over the horizon, r(t_H)
+            bound = 0.5 * (d[:, :-1] + d[:, 1:] - L * hs[None, :]) - (self.robot.radius + o.radius_at(self.t_horizon))
             clr = np.minimum(clr, bound.min(axis=1))
             bad = bound <= self.margin
             fail = np.minimum(fail, np.where(bad.any(axis=1), t[np.argmax(bad, axis=1)], np.inf))
@@ -118,7 +119,7 @@ class NLVO(Scheme):
             ws = world.workspace
             wsa = np.array([ws.xmin, ws.ymin, ws.xmax, ws.ymax]) if ws is not None else np.zeros(4)
             w = np.array([o.speed_bound for o in world.obstacles], dtype=float)
-            R = np.array([r + o.radius for o in world.obstacles], dtype=float)
+            R = np.array([r + o.radius_at(self.t_horizon) for o in world.obstacles], dtype=float)
             i, clr = nlvo_scan(np.ascontiguousarray(s[:2]), np.ascontiguousarray(vel), t, world.centres(t), w, R,
                                ws is not None, wsa, r, self.margin)
             if i >= 0:
