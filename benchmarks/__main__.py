@@ -1,27 +1,38 @@
-"""``python -m benchmarks``: reproduce and extend Table I of the paper (docs/contract.md §9).
+"""``python -m benchmarks``: reproduce and extend Table I of the paper (docs/contract.md §9), or run the
+schemes among recorded crowds (``--scenario crowd``, docs/contract.md §15).
 
 With no arguments: TVDW, NLVO and ICS-AVOID x t_F in {1, 3, 5} s x 5 seeds x
 120 s, on both cores, results in ``results/``. ``--quick`` is a short smoke run
 (1 seed, 10 s, t_F 1 and 5 s) in ``results/quick/``.
+
+``--scenario crowd``: a robot shuttles among real recorded pedestrians - the shipped UCY scenes
+zara01, zara02 and students03, or any obsmat files given with ``--data`` (plain or gzip): TVDW,
+NLVO, ICS-AVOID (notions passive and ics) and BASELINE (no avoidance) x t_F = 0 (a tracker's
+model) x 5 seeds x 120 s, results in ``results/crowd/``.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import os
+import platform
 import sys
+import textwrap
 from pathlib import Path
 
 from safety.errors import InvalidInputError
 
-from . import plots
-from .report import report
-from .runner import RunSpec, run_grid, to_csv, write_atomic
+from . import crowd, plots
+from .report import GROWTH_WHY, crowd_report, data_attribution, report
+from .runner import CROWD_CSV_FIELDS, CrowdSpec, RunSpec, package_version, run_grid, to_csv, write_atomic
 from .scenario import BenchmarkConfig, make_scenario
 
 SCHEME_NAMES = ("TVDW", "NLVO", "ICS-AVOID")
+CROWD_SCHEME_NAMES = (*SCHEME_NAMES, crowd.BASELINE)   # the crowd adds the no-avoidance baseline
+NOTIONS = ("passive", "ics")                           # ICS-AVOID's, docs/contract.md §12.2
 
 #: Upper limits of the options (documented in ``--help``): beyond them a sweep is a typo, not a plan.
 MAX_RUNS = 1000          # seeds per scheme and t_F
@@ -30,15 +41,22 @@ MAX_TF = 600.0           # s, finite knowledge horizons ('inf' is allowed)
 MAX_WORKERS = 64
 MAX_SEED = 2 ** 32 - 1   # the last seed, seed + runs - 1
 DT = BenchmarkConfig().dt  # the control period: shortest duration and t_F
+MAX_GROWTH = 10.0        # m/s, --growth (a disk growing faster than any person walks or runs)
+MAX_RADIUS_EXTRA = 100.0  # m, --max-radius-extra
 
-QUICK = {"runs": 1, "duration": 10.0, "tf": [1.0, 5.0], "out": Path("results") / "quick"}
-FULL = {"runs": 5, "duration": 120.0, "tf": [1.0, 3.0, 5.0], "out": Path("results")}
+QUICK = {"runs": 1, "duration": 10.0, "tf": [1.0, 5.0], "out": Path("results") / "quick",
+         "schemes": list(SCHEME_NAMES)}
+FULL = {"runs": 5, "duration": 120.0, "tf": [1.0, 3.0, 5.0], "out": Path("results"), "schemes": list(SCHEME_NAMES)}
+#: the crowd's defaults (docs/contract.md §15); the growth's reason is GROWTH_WHY
+CROWD = {"runs": 5, "duration": 120.0, "tf": [0.0], "out": Path("results") / "crowd",
+         "schemes": list(CROWD_SCHEME_NAMES), "notion": list(NOTIONS), "growth": 0.5, "max_radius_extra": 0.5}
+CROWD_ONLY = ("data", "notion", "growth", "max_radius_extra")   # options refused with --scenario paper
 
 EPILOG = f"""\
 limits (anything else is refused with exit status 2, see docs/contract.md §11):
   --runs 1..{MAX_RUNS}; --workers 1..{MAX_WORKERS}; --seed >= 0 with seed + runs - 1 <= 2**32 - 1;
   --duration from one control period ({DT:g} s) to {MAX_DURATION:g} s, a whole number of periods;
-  --tf from {DT:g} s to {MAX_TF:g} s, or 'inf'; --out a folder (made if missing), not a file.
+  --tf from {DT:g} s to {MAX_TF:g} s, or 'inf' (crowd: also 0); --out a folder (made if missing), not a file.
 repeated values (--schemes NLVO NLVO, --tf 1 1) are dropped, keeping the first of each,
 with a note: a run is fixed by (scheme, t_F, seed), so a repeat would only count it twice.
 --quick sets 1 seed, 10 s, t_F 1 and 5 s and --out results/quick; options given with it win.
@@ -50,6 +68,23 @@ that differ. results.json, results.csv, report.md and the plots are re-made each
 this invocation's runs; plots that are not made (--no-plots, no matplotlib) are removed rather
 than left describing earlier results. Plots need matplotlib: pip install 'ics-safety[plots]'.
 """
+EPILOG += "\n" + textwrap.fill(
+    "--scenario crowd (docs/contract.md §15): the robot PointMass(0.3 m, a_max 2 m/s^2, v_max 1.5 m/s, dt 0.1 s) "
+    "shuttles between two goals across the main walking direction of recorded people (0.3 m disks). Without "
+    "--data, the shipped UCY scenes zara01, zara02 and students03 (their source and attribution are printed); "
+    "--data takes any obsmat files (frame id x z y vx vz vy, plain or gzip). Defaults: --schemes TVDW NLVO "
+    "ICS-AVOID BASELINE (BASELINE: no avoidance), --notion passive ics (ICS-AVOID is run under each; the other "
+    "schemes take no notion and their records say null), --tf 0 (allowed here: a tracker's model, the current "
+    "position and the velocity over the last 0.4 s; t_F > 0: the recorded future up to t + t_F), --runs 5 (the "
+    "seed draws each run's start time and first goal), --duration 120, --out results/crowd.", 96) + "\n" + \
+    textwrap.fill(f"--growth G (0..{MAX_GROWTH:g} m/s, default 0.5): each predicted disk grows as r + G t. Why 0.5: "
+                  f"{GROWTH_WHY}. --max-radius-extra M (0..{MAX_RADIUS_EXTRA:g} m, default 0.5): under the ics "
+                  "notion (and for TVDW and NLVO) the radius is capped at 0.3 + M (an uncapped disk swallows every "
+                  "place to rest); passive runs are uncapped.", 96) + "\n" + \
+    textwrap.fill("A crowd run is fixed by (data file, scheme, notion, t_F, seed); the settings of its folder are "
+                  "--duration, --growth and --max-radius-extra. --quick is for the paper scenario (a short crowd "
+                  "run: --runs 1 --duration 10). Plots: scene_<scene>.png (one run per scene: ICS-AVOID passive "
+                  "if run, the first t_F and seed) and collisions_per_scheme.png.", 96) + "\n"
 
 
 def _tf(text: str) -> float:
@@ -59,8 +94,11 @@ def _tf(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected numbers or 'inf', got {text!r}") from None
     if math.isinf(x) and x > 0:
         return x
+    if x == 0.0:
+        return 0.0        # the tracker model: --scenario crowd only (checked with the scenario)
     if not (DT <= x <= MAX_TF):
-        raise argparse.ArgumentTypeError(f"expected a horizon from {DT:g} to {MAX_TF:g} s or 'inf', got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected a horizon from {DT:g} to {MAX_TF:g} s or 'inf' "
+                                         f"(or 0 with --scenario crowd), got {text!r}")
     return x
 
 
@@ -92,15 +130,28 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=_duration,
                    help=f"seconds per run (default 120; {DT:g} to {MAX_DURATION:g}, whole control periods)")
     p.add_argument("--tf", type=_tf, nargs="+",
-                   help=f"knowledge horizons t_F in s (default 1 3 5; {DT:g} to {MAX_TF:g}); 'inf' = full knowledge")
-    p.add_argument("--schemes", nargs="+", default=list(SCHEME_NAMES), choices=SCHEME_NAMES)
+                   help=f"knowledge horizons t_F in s (default 1 3 5; {DT:g} to {MAX_TF:g}); 'inf' = full knowledge; "
+                        "crowd: default 0, the tracker")
+    p.add_argument("--schemes", nargs="+", choices=CROWD_SCHEME_NAMES,
+                   help="default TVDW NLVO ICS-AVOID; crowd: also BASELINE (no avoidance), the default there")
     p.add_argument("--seed", type=_bounded(int, 0, MAX_SEED, "a seed from 0 to 2**32 - 1"), default=0,
                    help="first seed (runs use seed, seed+1, ...; default 0)")
     p.add_argument("--workers", type=_bounded(int, 1, MAX_WORKERS, f"a number of processes from 1 to {MAX_WORKERS}"),
                    default=2, help=f"processes (default 2: both cores; at most {MAX_WORKERS})")
-    p.add_argument("--out", type=Path, help="output folder (default results/, with --quick results/quick/)")
+    p.add_argument("--out", type=Path, help="output folder (default results/, with --quick results/quick/, crowd results/crowd/)")
     p.add_argument("--quick", action="store_true", help="smoke run: 1 seed, 10 s, t_F 1 and 5, in results/quick/")
     p.add_argument("--no-plots", action="store_true", help="skip the plots (and remove old ones in --out)")
+    p.add_argument("--scenario", choices=("paper", "crowd"), default="paper",
+                   help="paper: the paper's random B-spline world (default); crowd: recorded pedestrians (§15)")
+    p.add_argument("--data", type=Path, nargs="+", metavar="FILE",
+                   help="crowd: obsmat files, plain or gzip (default: the shipped zara01, zara02, students03)")
+    p.add_argument("--notion", nargs="+", choices=NOTIONS,
+                   help="crowd: ICS-AVOID's notions, ics and/or passive (default passive ics: both)")
+    p.add_argument("--growth", type=_bounded(float, 0.0, MAX_GROWTH, f"a growth from 0 to {MAX_GROWTH:g} m/s"),
+                   help="crowd: growth of the predicted disks in m/s (default 0.5: see below)")
+    p.add_argument("--max-radius-extra", type=_bounded(float, 0.0, MAX_RADIUS_EXTRA,
+                                                       f"an extra radius from 0 to {MAX_RADIUS_EXTRA:g} m"),
+                   help="crowd: the ics notion's cap on a grown disk = person radius + M (default 0.5 m)")
     return p
 
 
@@ -122,7 +173,21 @@ def _tf_text(t: float) -> str:
 
 
 def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> argparse.Namespace:
-    base = QUICK if a.quick else FULL
+    a.notes = []
+    if a.scenario == "paper":
+        for k in CROWD_ONLY:
+            if getattr(a, k) is not None:
+                p.error(f"argument --{k.replace('_', '-')}: only with --scenario crowd")
+        if a.schemes is not None and crowd.BASELINE in a.schemes:
+            p.error(f"argument --schemes: {crowd.BASELINE} (no avoidance) is for --scenario crowd only")
+        if a.tf is not None and 0.0 in a.tf:
+            p.error(f"argument --tf: expected a horizon from {DT:g} to {MAX_TF:g} s or 'inf', got '0' "
+                    "(t_F = 0, the tracker model, is for --scenario crowd)")
+        base = QUICK if a.quick else FULL
+    else:
+        if a.quick:
+            p.error("argument --quick: only with --scenario paper (a short crowd run: --runs 1 --duration 10)")
+        base = CROWD
     for k, v in base.items():
         if getattr(a, k) is None:
             setattr(a, k, v)
@@ -132,6 +197,15 @@ def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> argparse.Nam
     a.tf, dup_t = _unique(a.tf)
     dups = ([f"--schemes {' '.join(dup_s)}"] if dup_s else []) + \
            ([f"--tf {' '.join(_tf_text(t) for t in dup_t)}"] if dup_t else [])
+    if a.scenario == "crowd":
+        a.notion, dup_n = _unique(a.notion)
+        dups += [f"--notion {' '.join(dup_n)}"] if dup_n else []
+        if a.data is not None:
+            keep, dup_d = _unique([Path(os.path.abspath(f)) for f in a.data])
+            a.data = keep
+            dups += [f"--data {' '.join(str(f) for f in dup_d)}"] if dup_d else []
+        if "ICS-AVOID" not in a.schemes and a.notion != CROWD["notion"]:
+            a.notes.append("--notion applies to ICS-AVOID only, which is not among --schemes")
     a.duplicates = dups
     return a
 
@@ -181,6 +255,12 @@ def _check_out(p: argparse.ArgumentParser, out: Path, config: dict) -> None:
 def main(argv=None) -> int:
     p = _parser()
     a = _validate(p, p.parse_args(argv))
+    if a.scenario == "crowd":
+        return _main_crowd(p, a)
+    return _main_paper(p, a)
+
+
+def _main_paper(p: argparse.ArgumentParser, a: argparse.Namespace) -> int:
     config = BenchmarkConfig(duration=a.duration)
     out: Path = a.out
     _check_out(p, out, config.to_dict())
@@ -210,6 +290,116 @@ def main(argv=None) -> int:
     else:
         traj = next(r for s, r in zip(specs, records) if s.key == traj_key)
         made = plots.plot_all(lean, make_scenario(config, a.seed), traj, out, slice_tf=traj_tf)
+        print("plots: " + ", ".join(str(q) for q in made))
+    print(f"results: {out / 'results.json'}, {out / 'results.csv'}, {out / 'report.md'}")
+    return 0
+
+
+# ------------------------------------------------------------------------------------------ crowds
+
+def _label(path: Path) -> str:
+    """A scene's label from its file name: without ``.gz`` / ``.txt`` endings."""
+    name = path.name
+    for end in (".gz", ".txt"):
+        if name.lower().endswith(end) and len(name) > len(end):
+            name = name[: -len(end)]
+    return name
+
+
+def _crowd_scenes(p: argparse.ArgumentParser, a: argparse.Namespace) -> list[dict]:
+    """The scenes of the sweep: each file read, hashed, loaded and given its goals, or a one-line error
+    (exit 2) naming it. A file byte-identical to a shipped one is that scene (same label and runs)."""
+    shipped = {hashlib.sha256(crowd.scene_path(n).read_bytes()).hexdigest(): n for n in crowd.SCENES}
+    files = [crowd.scene_path(n) for n in crowd.SCENES] if a.data is None else list(a.data)
+    scenes: list[dict] = []
+    seen: dict[str, Path] = {}
+    labels: set[str] = set()
+    dt = crowd.crowd_robot().dt
+    for f in files:
+        try:
+            digest = hashlib.sha256(f.read_bytes()).hexdigest()
+            rec = crowd._load_cached(str(f))
+        except OSError as e:
+            p.error(f"argument --data: cannot read {f}: {e.strerror or e}")
+        except InvalidInputError as e:
+            p.error(f"argument --data: {e}")
+        if digest in seen:
+            a.duplicates.append(f"--data {f} (the same content as {seen[digest]})")
+            continue
+        seen[digest] = f
+        try:
+            goals = crowd.shuttle_goals(rec).goals
+        except InvalidInputError as e:
+            p.error(f"argument --data: {f}: no shuttle task across the walking direction ({e})")
+        k_lo = math.ceil(rec.start / dt - 1e-9)
+        if rec.end - k_lo * dt < dt - 1e-9:
+            p.error(f"argument --data: {f} lasts less than one control period ({dt:g} s) from its first whole period")
+        label = shipped.get(digest) or _label(f)
+        if label in labels:
+            label = f"{label}-{digest[:8]}"
+        labels.add(label)
+        scenes.append({"scene": label, "file": f.name, "path": os.path.abspath(f), "sha256": digest,
+                       "shipped": digest in shipped, "people": len(rec), "start": rec.start, "end": rec.end,
+                       "goals": [list(g) for g in goals], "recording": rec})
+    return scenes
+
+
+def _crowd_config(a: argparse.Namespace) -> dict:
+    """The settings a crowd folder's runs share (a folder of other settings is refused)."""
+    r = crowd.crowd_robot()
+    return {"scenario": "crowd", "duration": a.duration, "growth": a.growth, "max_radius_extra": a.max_radius_extra,
+            "robot": {"radius": r.radius, "a_max": r.a_max, "v_max": r.v_max, "dt": r.dt},
+            "person_radius": crowd.PERSON_RADIUS, "velocity_window": crowd.VELOCITY_WINDOW,
+            "goal_tolerance": crowd.GOAL_TOLERANCE, "nlvo_horizon": crowd.NLVO_HORIZON}
+
+
+def _main_crowd(p: argparse.ArgumentParser, a: argparse.Namespace) -> int:
+    scenes = _crowd_scenes(p, a)
+    config = _crowd_config(a)
+    out: Path = a.out
+    _check_out(p, out, config)
+    if a.duplicates:
+        print(f"note: repeated values dropped: {', '.join(a.duplicates)}", file=sys.stderr)
+    for note in a.notes:
+        print(f"note: {note}", file=sys.stderr)
+    variants = [(sc, n) for sc in a.schemes for n in (a.notion if sc == "ICS-AVOID" else [None])]
+    names = [sc + (f" {n}" if n else "") for sc, n in variants]
+    print("data: " + ", ".join(f"{s['scene']} ({s['file']}, {s['people']} people)" for s in scenes))
+    if any(s["shipped"] for s in scenes):
+        print("data attribution: " + data_attribution())
+    settings = {"scenario": "crowd", "config": config,
+                "scenes": [{k: v for k, v in s.items() if k not in ("recording", "path")} for s in scenes],
+                "schemes": names, "t_f": ["inf" if math.isinf(t) else t for t in a.tf],
+                "seeds": [a.seed + i for i in range(a.runs)]}
+    write_atomic(out / "config.json", json.dumps(settings, indent=1))
+
+    def spec(s: dict, scheme: str, notion: str | None, t_f: float, seed: int) -> CrowdSpec:
+        capped = a.growth > 0.0 and notion != "passive"
+        return CrowdSpec(s["scene"], s["path"], s["sha256"], scheme, notion, t_f, seed, a.duration, a.growth,
+                         crowd.PERSON_RADIUS + a.max_radius_extra if capped else None, a.max_radius_extra)
+
+    specs = [spec(s, sc, n, t, a.seed + i) for s in scenes for sc, n in variants for t in a.tf for i in range(a.runs)]
+    shown = next((v for v in (("ICS-AVOID", "passive"), ("ICS-AVOID", "ics")) if v in variants), variants[0])
+    traj_specs = {s["scene"]: spec(s, shown[0], shown[1], a.tf[0], a.seed) for s in scenes}
+    records = run_grid(specs, None, out, workers=a.workers, trajectory_of={t.key for t in traj_specs.values()})
+    lean = [{k: v for k, v in r.items() if k not in ("trajectory", "events")} for r in records]
+    provenance = {"package": "ics-safety", "version": package_version(), "python": platform.python_version()}
+    write_atomic(out / "results.json", json.dumps({"settings": settings, "provenance": provenance, "runs": lean},
+                                                  indent=1, sort_keys=True))
+    write_atomic(out / "results.csv", to_csv(lean, CROWD_CSV_FIELDS))
+    text = crowd_report(lean, settings)
+    write_atomic(out / "report.md", text)
+    print(text)
+    if a.no_plots:
+        removed = plots.remove_crowd_plots(out)
+        print("plots: skipped (--no-plots)" + (f"; removed the old ones ({len(removed)})" if removed else ""))
+    elif not plots.available():
+        plots.remove_crowd_plots(out)
+        print("plots: skipped, they need matplotlib: pip install 'ics-safety[plots]'", file=sys.stderr)
+    else:
+        by_key = {s.key: r for s, r in zip(specs, records)}
+        traj = {label: by_key[t.key] for label, t in traj_specs.items()}
+        made = plots.crowd_plot_all(lean, scenes, traj, out, names)
         print("plots: " + ", ".join(str(q) for q in made))
     print(f"results: {out / 'results.json'}, {out / 'results.csv'}, {out / 'report.md'}")
     return 0

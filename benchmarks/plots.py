@@ -1,4 +1,5 @@
-"""Plots of a sweep (matplotlib is imported here only; the core never imports it).
+"""Plots of a sweep (matplotlib is imported here only; the core never imports it): the paper preset's
+(docs/contract.md §9) and the recorded crowds' (:func:`crowd_plot_all`, docs/contract.md §15).
 
 Plots are made from the records of one sweep; :func:`plot_all` first removes the plots of an
 earlier sweep in the same folder, so none is left describing other results. matplotlib is an
@@ -17,10 +18,13 @@ from safety import ICSChecker
 from .report import PAPER, _group, _tf, _tf_text
 from .scenario import Scenario, world_model
 
-__all__ = ["plot_all", "available", "remove_plots", "PLOT_FILES"]
+__all__ = ["plot_all", "available", "remove_plots", "PLOT_FILES", "crowd_plot_all", "remove_crowd_plots",
+           "crowd_scene", "crowd_collisions", "CROWD_COLLISIONS_FILE"]
 
 #: Every file :func:`plot_all` can make.
 PLOT_FILES = ("workspace.png", "ics_slice.png", "trajectory.png", "collisions_vs_tf.png")
+#: the crowd sweep's collisions plot; each scene's picture is ``scene_<label>.png``
+CROWD_COLLISIONS_FILE = "collisions_per_scheme.png"
 
 
 def available() -> bool:
@@ -177,4 +181,119 @@ def plot_all(records: list[dict], scenario: Scenario, traj_record: dict | None, 
         made.append(out / "trajectory.png")
     collisions_vs_tf(records, out / "collisions_vs_tf.png")
     made.append(out / "collisions_vs_tf.png")
+    return made
+
+
+# ------------------------------------------------------------------------------------------ crowds
+
+def remove_crowd_plots(out: Path) -> list[Path]:
+    """Remove the plots of an earlier crowd sweep from ``out`` (``scene_*.png`` and the collisions
+    plot); the paths removed."""
+    gone = []
+    for q in sorted(out.glob("scene_*.png")) + [out / CROWD_COLLISIONS_FILE]:
+        if q.is_file() or q.is_symlink():
+            q.unlink()
+            gone.append(q)
+    return gone
+
+
+def _crowd_variant(r: dict) -> str:
+    return r["scheme"] + (f" {r['notion']}" if r.get("notion") else "")
+
+
+def crowd_scene(recording, goals, record: dict, path: Path) -> None:
+    """A scene with one run: the people's tracks over the run's time window (thin lines, a dot where
+    each track ends), the robot's path (black), the two goals, and its contacts (red x: active,
+    orange o: passive) where the robot was at the start of the step."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 7))
+    t0 = float(record["start_time"])
+    t1 = t0 + float(record["duration"])
+    for i in range(len(recording)):
+        ts, ps = recording.times[i], recording.positions[i]
+        a, b = max(float(ts[0]), t0), min(float(ts[-1]), t1)
+        if a > b:
+            continue
+        inside = (ts > a) & (ts < b)
+        tt = np.concatenate([[a], ts[inside], [b]])
+        xy = np.column_stack([np.interp(tt, ts, ps[:, 0]), np.interp(tt, ts, ps[:, 1])])
+        ax.plot(xy[:, 0], xy[:, 1], "-", lw=0.6, alpha=0.45, color=f"C{i % 10}")
+        ax.plot(xy[-1, 0], xy[-1, 1], ".", ms=3, alpha=0.6, color=f"C{i % 10}")
+    tr = np.array(record["trajectory"])
+    ax.plot(tr[:, 1], tr[:, 2], "k-", lw=1.6, label="robot")
+    ax.plot(tr[0, 1], tr[0, 2], "k*", ms=14, label="start")
+    g = np.asarray(goals, float)
+    ax.plot(g[:, 0], g[:, 1], "g^", ms=10, label="goals")
+    at = {round(float(row[0]), 6): row[1:] for row in tr}
+    for active, mark, colour, name in ((True, "x", "red", "active contact"), (False, "o", "orange", "passive contact")):
+        pts = [at[round(float(e["t"]), 6)] for e in record.get("events") or []
+               if bool(e["active"]) == active and round(float(e["t"]), 6) in at]
+        if pts:
+            h = np.array(pts)
+            ax.plot(h[:, 0], h[:, 1], mark, color=colour, ms=10, mew=2, fillstyle="none", label=name)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    tf = record["t_f"]
+    ax.set_title(f"{record['scene']}: {_crowd_variant(record)}, t_F = {tf} s, seed {record['seed']}, "
+                 f"t = {t0:.0f}-{t1:.0f} s\n{record['collisions']} contacts ({record['active_collisions']} active, "
+                 f"{record['passive_collisions']} passive), {record['goals_reached']} goals", fontsize=10)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def crowd_collisions(records: list[dict], scenes: list[str], variants: list[str], path: Path) -> None:
+    """Collisions per run (mean; active solid, passive hatched on top) per scheme, grouped by scene
+    (over all the records' t_F; the title names it when there is one)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(max(6.0, 1.6 * len(scenes) * max(len(variants), 1) / 3), 4.5))
+    width = 0.8 / max(len(variants), 1)
+    x = np.arange(len(scenes))
+    top = 0.0
+    for j, v in enumerate(variants):
+        act, pas = [], []
+        for sc in scenes:
+            runs = [r for r in records if r["scene"] == sc and _crowd_variant(r) == v]
+            act.append(float(np.mean([r["active_collisions"] for r in runs])) if runs else 0.0)
+            pas.append(float(np.mean([r["passive_collisions"] for r in runs])) if runs else 0.0)
+        pos = x - 0.4 + width * (j + 0.5)
+        ax.bar(pos, act, width, color=f"C{j}", label=v)
+        ax.bar(pos, pas, width, bottom=act, color=f"C{j}", alpha=0.45, hatch="//")
+        top = max([top, *(a_ + p_ for a_, p_ in zip(act, pas))])
+    ax.set_ylim(0.0, 1.15 * top if top > 0 else 1.0)
+    ax.set_xticks(x)
+    ax.set_xticklabels(scenes)
+    ax.set_ylabel("collisions per run (mean)")
+    tfs = sorted({str(r["t_f"]) for r in records})
+    ax.set_title("Collisions per scheme and scene (solid: active, hatched: passive)"
+                 + (f", t_F = {tfs[0]} s" if len(tfs) == 1 else ", all t_F together"), fontsize=10)
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def crowd_plot_all(records: list[dict], scenes: list[dict], traj_records: dict, out: Path,
+                   variants: list[str]) -> list[Path]:
+    """Every plot of the crowd sweep ``records`` into ``out`` (the paths made), after removing the
+    earlier sweep's: ``scene_<label>.png`` for each scene in ``scenes`` (dicts with ``scene``,
+    ``recording`` and ``goals``) whose run in ``traj_records`` (label -> record) has a trajectory,
+    and :data:`CROWD_COLLISIONS_FILE`."""
+    import re
+    out.mkdir(parents=True, exist_ok=True)
+    remove_crowd_plots(out)
+    made = []
+    for sc in scenes:
+        rec = traj_records.get(sc["scene"])
+        if rec is None or not rec.get("trajectory"):
+            continue
+        q = out / f"scene_{re.sub(r'[^A-Za-z0-9.-]', '-', sc['scene'])}.png"
+        crowd_scene(sc["recording"], sc["goals"], rec, q)
+        made.append(q)
+    if records:
+        crowd_collisions(records, [sc["scene"] for sc in scenes], variants, out / CROWD_COLLISIONS_FILE)
+        made.append(out / CROWD_COLLISIONS_FILE)
     return made

@@ -1,7 +1,8 @@
-"""Report of a benchmark sweep: Table I layout beside the paper's numbers, then the extended figures.
+"""Report of a benchmark sweep: Table I layout beside the paper's numbers, then the extended figures
+(docs/contract.md §9); for the recorded crowds, a table per scene (:func:`crowd_report`, docs/contract.md §15).
 
 Works from the records alone (``results.json``), so a report can be re-made
-without re-running anything (docs/contract.md §9).
+without re-running anything.
 """
 
 from __future__ import annotations
@@ -11,7 +12,8 @@ from collections import defaultdict
 
 import numpy as np
 
-__all__ = ["PAPER", "table_i", "summary", "findings", "mean_ci", "report"]
+__all__ = ["PAPER", "table_i", "summary", "findings", "mean_ci", "report", "crowd_report", "crowd_table",
+           "data_attribution", "GROWTH_WHY"]
 
 #: Table I of the paper: collisions per 2-minute run, runs 1-5, for t_F = 1, 3, 5 s.
 PAPER = {
@@ -121,3 +123,143 @@ def report(records: list[dict], config: dict) -> str:
         "## Beyond Table I", summary(records),
         "## Settings", cfg,
     ]) + "\n"
+
+
+# ------------------------------------------------------------------------------------------ crowds
+
+#: why the crowd benchmark's default growth is 0.5 m/s (the ``--help`` text and the report's header say it)
+GROWTH_WHY = ("a pedestrian accelerating at up to 1 m/s^2 departs from its constant-velocity prediction by at "
+              "most 1/2 a t^2 <= 0.5 m/s * t for t <= 1 s, the horizon of the robot's braking maneuvers "
+              "(1.5 m/s at 2 m/s^2 stops in 0.75 s); the model is rebuilt every 0.1 s")
+
+
+def data_attribution() -> str:
+    """The shipped data's source and attribution, one paragraph (from ``benchmarks/data/README.md``,
+    section "Source and attribution")."""
+    from .crowd import DATA_DIR
+    text = (DATA_DIR / "README.md").read_text(encoding="utf-8")
+    part = text.split("## Source and attribution", 1)[1].split("\n## ", 1)[0]
+    return " ".join(part.split())
+
+
+def _variant(r: dict) -> str:
+    return r["scheme"] + (f" {r['notion']}" if r.get("notion") else "")
+
+
+def _fmt_mean(values: list[float], fmt: str = "{:.1f}", ci: bool = False) -> str:
+    m, h = mean_ci(values)
+    return fmt.format(m) + (f" ± {fmt.format(h)}" if ci and len(values) >= 2 else "")
+
+
+def crowd_table(records: list[dict], order: list[str] | None = None) -> str:
+    """One scene's table: a row per scheme (+ ICS-AVOID's notion) and t_F, means per run."""
+    g: dict[tuple[str, float], list[dict]] = defaultdict(list)
+    for r in records:
+        g[(_variant(r), _tf(r["t_f"]))].append(r)
+    variants = list(dict.fromkeys((order or []) + [_variant(r) for r in records]))
+    tfs = list(dict.fromkeys(_tf(r["t_f"]) for r in records))
+    lines = ["| Scheme | t_F (s) | runs | active collisions | passive collisions | with unseen people "
+             "| model violations (steps) | goals reached | no admissible (% of steps) | min clearance (m) "
+             "| decision ms median | decision ms p99 |", "|" + "---|" * 12]
+    for v in variants:
+        for t in tfs:
+            runs = g.get((v, t))
+            if not runs:
+                continue
+            steps = sum(r["steps"] for r in runs)
+            share = 100.0 * sum(r["no_admissible_steps"] for r in runs) / max(steps, 1)
+            clear = [r["min_distance"] for r in runs if r["min_distance"] is not None]
+            cells = [v, _tf_text(t), str(len(runs)),
+                     _fmt_mean([r["active_collisions"] for r in runs], ci=True),
+                     _fmt_mean([r["passive_collisions"] for r in runs], ci=True),
+                     _fmt_mean([r["collisions_with_unseen"] for r in runs]),
+                     _fmt_mean([r["model_violations"] for r in runs], "{:.0f}"),
+                     _fmt_mean([r["goals_reached"] for r in runs]),
+                     f"{share:.1f}",
+                     f"{min(clear):.2f}" if clear else "-",
+                     f"{np.median([r['decision_ms_median'] for r in runs]):.2f}",
+                     f"{max(r['decision_ms_p99'] for r in runs):.2f}"]
+            lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _baseline_line(records: list[dict]) -> str:
+    base = [r for r in records if r["scheme"] == "BASELINE"]
+    if not base:
+        return "Reference: the no-avoidance baseline was not run (add BASELINE to --schemes)."
+    clear = [r["min_distance"] for r in base if r["min_distance"] is not None]
+    return (f"Reference: with no avoidance at all (BASELINE, straight at the goal at full speed) the robot has "
+            f"{np.mean([r['collisions'] for r in base]):.1f} collisions per run "
+            f"({np.mean([r['active_collisions'] for r in base]):.1f} active, "
+            f"{np.mean([r['passive_collisions'] for r in base]):.1f} passive) and reaches "
+            f"{np.mean([r['goals_reached'] for r in base]):.1f} goals"
+            + (f"; min clearance {min(clear):.2f} m." if clear else "."))
+
+
+def crowd_report(records: list[dict], settings: dict) -> str:
+    """The Markdown report of a crowd sweep (docs/contract.md §15) from its records and settings: the
+    settings (with why the growth is what it is), the data (and the attribution of shipped data), a
+    table per scene with the no-avoidance reference, and the bug detector's count."""
+    c = settings["config"]
+    rb = c["robot"]
+    runs = len(settings["seeds"])
+    tfs = ", ".join(_tf_text(_tf(t)) for t in settings["t_f"])
+    g, extra = c["growth"], c["max_radius_extra"]
+    pr = c["person_radius"]
+    if g > 0:
+        growth = (f"Uncertain disks (docs/contract.md §12.1): each person's disk grows at g = {g:g} m/s from the "
+                  f"model's time" + (" (the default: " + GROWTH_WHY + ")" if math.isclose(g, 0.5) else "")
+                  + f". Under the ics notion the radius is capped at {pr:g} + {extra:g} = {pr + extra:g} m "
+                  f"(an uncapped disk would swallow every point the robot could rest at); passive runs are "
+                  f"uncapped. TVDW and NLVO see the capped model (TVDW checks its braking path against the grown "
+                  f"disks, NLVO inflates each disk to its radius at its horizon); the baseline ignores the model.")
+    else:
+        growth = "Disks do not grow (--growth 0): each person is a disk of their radius around the prediction."
+    parts = [
+        "# Recorded crowds (docs/contract.md §15)",
+        f"Robot: point mass, radius {rb['radius']:g} m, a_max {rb['a_max']:g} m/s^2, v_max {rb['v_max']:g} m/s, "
+        f"dt {rb['dt']:g} s, shuttling between two goals across each scene's main walking direction; people: "
+        f"disks of {pr:g} m on their recorded tracks (piecewise linear between samples). {runs} run(s) per "
+        f"scheme of up to {c['duration']:g} s (the seed draws the start time and which goal comes first; "
+        f"seeds {settings['seeds'][0]}..{settings['seeds'][-1]}); t_F = {tfs} s "
+        f"(0: what a tracker knows - the current position and the velocity over the last "
+        f"{c['velocity_window']:g} s; t_F > 0: the recorded future up to t + t_F, then the linear tail).",
+        growth,
+        "Notions (docs/contract.md §12.2), ICS-AVOID only: ics - every next state has a braking maneuver that "
+        "never collides; passive - one that is collision-free until the robot is at rest.",
+        "## Data",
+    ]
+    table = ["| scene | file | people | recording (s) | SHA-256 |", "|---|---|---|---|---|"]
+    for sc in settings["scenes"]:
+        table.append(f"| {sc['scene']} | {sc['file']} | {sc['people']} | {sc['end'] - sc['start']:.0f} "
+                     f"| {sc['sha256'][:16]}... |")
+    parts.append("\n".join(table))
+    if any(sc.get("shipped") for sc in settings["scenes"]):
+        parts.append("Shipped data (benchmarks/data/README.md). " + data_attribution())
+    order = settings.get("schemes")
+    by_scene: dict[str, list[dict]] = defaultdict(list)
+    for r in records:
+        by_scene[r["scene"]].append(r)
+    for sc in settings["scenes"]:
+        recs = by_scene.get(sc["scene"], [])
+        if not recs:
+            continue
+        parts.append(f"## {sc['scene']} ({sc['file']})")
+        parts.append(crowd_table(recs, order))
+        parts.append(_baseline_line(recs))
+    bugs: dict[str, int] = defaultdict(int)
+    for r in records:
+        bugs[_variant(r)] += r["collisions_admissible_no_violation"]
+    parts.append("## Check")
+    parts.append("Contacts with a seen person during a step whose decision was admissible and whose model held for "
+                 "that person (docs/contract.md §12.3: a bug for ICS-AVOID and TVDW, informative for NLVO and the "
+                 "baseline), over all runs: " + ", ".join(f"{v} {n}" for v, n in bugs.items()) + ".")
+    parts.append("Columns: means per run (± the half-width of a 95% confidence interval over runs, Student t). "
+                 "Active collisions: the robot moving at contact; passive: at rest for the whole step (each contact "
+                 "episode counted once, when it begins). With unseen people: contacts (active or passive) with "
+                 "people who appeared during the step, not in its model. Model violations: steps in which some "
+                 "modelled person's true disk left the disk the model promised. No admissible: steps where the "
+                 "scheme found no admissible control, share of all steps. Min clearance: the smallest "
+                 "|p - b| - r_robot - r_person over the runs (negative: a contact). Decision time: model building "
+                 "plus decide; median of the runs' medians, and the largest p99.")
+    return "\n\n".join(parts) + "\n"
