@@ -40,7 +40,7 @@ Choices (each a module constant, and docs/contract.md §15 for the rest):
   (``b(t)`` between two samples is the truth at ``t``: what a sensor sees now).
   Workspace: ``None`` (the unbounded plane) by default - the recordings have no walls we could
   model (the static outline of zara01 is pixels, unused); a caller may pass a :class:`safety.Workspace`.
-- **Uncertain disks** (docs/contract.md §12.1, planned in ``safety``): with ``growth > 0`` the predictions
+- **Uncertain disks** (docs/contract.md §12.1): with ``growth > 0`` the predictions
   get ``growth`` and ``max_radius`` keywords (radius ``min(r + g t, max_radius)``); with
   ``growth = 0`` nothing is passed, so the code works with the installed ``safety`` today, and
   :func:`_growth_kwargs` says clearly when the installed ``safety`` does not take them yet.

@@ -247,13 +247,18 @@ def crowd_report(records: list[dict], settings: dict) -> str:
         parts.append(f"## {sc['scene']} ({sc['file']})")
         parts.append(crowd_table(recs, order))
         parts.append(_baseline_line(recs))
-    bugs: dict[str, int] = defaultdict(int)
+    bugs: dict[str, list[int]] = defaultdict(lambda: [0, 0])
     for r in records:
-        bugs[_variant(r)] += r["collisions_admissible_no_violation"]
+        n = bugs[_variant(r)]
+        n[0] += r["collisions_admissible_no_violation"]
+        n[1] += r.get("active_collisions_admissible_no_violation", r["collisions_admissible_no_violation"])
     parts.append("## Check")
     parts.append("Contacts with a seen person during a step whose decision was admissible and whose model held for "
-                 "that person (docs/contract.md §12.3: a bug for ICS-AVOID and TVDW, informative for NLVO and the "
-                 "baseline), over all runs: " + ", ".join(f"{v} {n}" for v, n in bugs.items()) + ".")
+                 "that person (docs/contract.md §12.3), over all runs. A bug for TVDW and ICS-AVOID ics; for "
+                 "ICS-AVOID passive only with the robot moving (the passive notion promises nothing once it is at "
+                 "rest); informative for NLVO and the baseline: "
+                 + ", ".join(f"{v} {n[1]} while moving ({n[0] - n[1]} at rest)" if v.endswith(" passive")
+                             else f"{v} {n[0]}" for v, n in bugs.items()) + ".")
     parts.append("Columns: means per run (± the half-width of a 95% confidence interval over runs, Student t). "
                  "Active collisions: the robot moving at contact; passive: at rest for the whole step (each contact "
                  "episode counted once, when it begins). With unseen people: contacts (active or passive) with "

@@ -60,8 +60,11 @@ class RunSpec:
 
 
 #: what a crowd run's record holds beyond :data:`benchmarks.crowd.CROWD_FIELDS`: the scene's label, the
-#: data file's SHA-256, the ``--max-radius-extra`` of its folder and the package version that made it
-CROWD_EXTRA_FIELDS = ["scene", "data_sha256", "max_radius_extra", "package_version"]
+#: data file's SHA-256, the ``--max-radius-extra`` of its folder, the package version that made it, and
+#: the part of ``collisions_admissible_no_violation`` with the robot moving (the passive notion's bug
+#: detector: it promises nothing once the robot is at rest, docs/contract.md §12.2)
+CROWD_EXTRA_FIELDS = ["scene", "data_sha256", "max_radius_extra", "package_version",
+                      "active_collisions_admissible_no_violation"]
 #: the columns of a crowd sweep's results.csv
 CROWD_CSV_FIELDS = CROWD_FIELDS + CROWD_EXTRA_FIELDS
 
@@ -129,7 +132,9 @@ class CrowdSpec:
         rec = run.record()
         rec["notion"] = self.notion
         rec.update({"scene": self.scene, "data_sha256": self.sha256, "max_radius_extra": self.max_radius_extra,
-                    "package_version": package_version()})
+                    "package_version": package_version(),
+                    "active_collisions_admissible_no_violation": sum(
+                        bool(e["active"] and e["seen"] and e["admissible"] and not e["violated"]) for e in run.events)})
         rec["events"] = run.events
         if record_trajectory:
             rec["trajectory"] = run.trajectory

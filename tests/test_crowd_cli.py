@@ -69,6 +69,7 @@ def check_outputs(out: Path, scenes: list[str], variants: list[str]) -> list[dic
         assert "trajectory" not in r and "events" not in r
         assert r["scenario"] == "crowd" and r["scene"] in scenes and len(r["data_sha256"]) == 64
         assert r["collisions"] == r["active_collisions"] + r["passive_collisions"]
+        assert 0 <= r["active_collisions_admissible_no_violation"] <= r["collisions_admissible_no_violation"]
         json.dumps(r, allow_nan=False)
         # the notion is ICS-AVOID's only; the cap applies under the ics notion (and to the other schemes)
         if r["scheme"] == "ICS-AVOID":
@@ -86,7 +87,7 @@ def check_outputs(out: Path, scenes: list[str], variants: list[str]) -> list[dic
         assert f"## {sc} (" in text
     for v in variants:
         assert f"| {v} | " in text
-    assert "Reference: " in text
+    assert "Reference: " in text and "## Check" in text
     if plots.available():
         for sc in scenes:
             assert (out / f"scene_{sc}.png").is_file()
@@ -253,6 +254,32 @@ def test_the_plotted_run_gets_its_trajectory_when_resumed(tmp_path):
     shown = saved["zara01.69430225_ICS-AVOID-passive_tf0_seed0.json"]
     assert len(shown["trajectory"]) == 21 and "events" in shown
     assert (out / "scene_zara01.png").is_file()
+
+
+# ------------------------------------------------------------------ the report from records alone
+
+def test_the_report_from_records():
+    from benchmarks.report import crowd_report
+    base = {k: 0 for k in C.CROWD_FIELDS}
+    base.update(scenario="crowd", data="a.txt", t_f=0.0, growth=0.5, seed=0, steps=100, duration=10.0,
+                min_distance=0.25, decision_ms_median=1.0, decision_ms_p99=2.0, scene="a", max_radius_extra=0.5,
+                active_collisions_admissible_no_violation=0)
+    recs = [dict(base, scheme="ICS-AVOID", notion="passive", passive_collisions=3, collisions=3,
+                 collisions_admissible_no_violation=3, no_admissible_steps=10),
+            dict(base, scheme="ICS-AVOID", notion="passive", seed=1, passive_collisions=1, collisions=1,
+                 collisions_admissible_no_violation=1, min_distance=-0.1),
+            dict(base, scheme="BASELINE", notion=None, active_collisions=7, collisions=7, min_distance=None)]
+    settings = {"config": {"robot": {"radius": 0.3, "a_max": 2.0, "v_max": 1.5, "dt": 0.1}, "growth": 0.5,
+                           "max_radius_extra": 0.5, "person_radius": 0.3, "duration": 10.0, "velocity_window": 0.4},
+                "seeds": [0, 1], "t_f": [0.0], "schemes": ["ICS-AVOID passive", "BASELINE"],
+                "scenes": [{"scene": "a", "file": "a.txt", "people": 3, "start": 0.0, "end": 12.0, "sha256": "0" * 64,
+                            "shipped": False}]}
+    text = crowd_report(recs, settings)
+    assert "| ICS-AVOID passive | 0 | 2 | 0.0 ± 0.0 | 2.0 ± 12.7 | 0.0 | 0 | 0.0 | 5.0 | -0.10 | 1.00 | 2.00 |" in text
+    assert "| BASELINE | 0 | 1 | 7.0 | 0.0 | 0.0 | 0 | 0.0 | 0.0 | - | 1.00 | 2.00 |" in text
+    assert "7.0 collisions per run (7.0 active, 0.0 passive)" in text
+    assert "ICS-AVOID passive 0 while moving (4 at rest), BASELINE 0." in text
+    assert "Crowds by Example" not in text and GROWTH_WHY in text
 
 
 # ------------------------------------------------------------------ defaults and help
