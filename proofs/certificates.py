@@ -36,6 +36,7 @@ from typing import NoReturn
 import numpy as np
 
 from safety import limits as LIM
+from safety.certify import Certificate
 from safety.errors import InvalidInputError, SafetyError
 from safety.maneuvers import BrakingManeuvers
 from safety.robot import PointMass
@@ -67,41 +68,54 @@ def _agrees(claim: float, true: float) -> bool:
 
 
 # ---------------------------------------------------------------- strict reading of the object
+# Exact types only: a subclass can redefine ``__float__``, ``__eq__``, ``__len__`` or ``__iter__`` and
+# answer one thing to a check and another to the arithmetic. Everything read is converted to plain
+# Python floats and ints first; the checker computes on those alone.
+_FLOATS = (float, np.float64)
+_INTS = (int, np.int64, np.int32)
+
+
 def _num(name: str, x: object, *, unbounded: bool = False) -> float:
-    """A finite real number (``+inf`` too when ``unbounded``); never a bool, a string or NaN."""
-    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, float, np.integer, np.floating)):
-        _reject(f"{name} = {x!r} is not a real number")
-    try:
-        v = float(x)
-    except (TypeError, ValueError, OverflowError):
-        _reject(f"{name} = {x!r} is not a real number")
+    """A finite real number (``+inf`` too when ``unbounded``), of an exact int or float type."""
+    if type(x) not in _FLOATS and type(x) not in _INTS:
+        _reject(f"{name} is a {type(x).__name__}, not a float or an int")
+    if type(x) is int and not -(1 << 1023) < x < (1 << 1023):     # type: ignore[operator]
+        _reject(f"{name} is an integer too large for a float")
+    v = float(x)  # type: ignore[arg-type]
     if not (math.isfinite(v) or (unbounded and v == math.inf)):
         _reject(f"{name} = {v!r} is not a finite number")
     return v
 
 
 def _int(name: str, x: object, lo: int, hi: int) -> int:
-    if isinstance(x, (bool, np.bool_)) or not isinstance(x, (int, np.integer)):
-        _reject(f"{name} = {x!r} is not an integer")
-    v = int(x)
+    if type(x) not in _INTS:
+        _reject(f"{name} is a {type(x).__name__}, not an int")
+    v = int(x)  # type: ignore[call-overload]
     if not (lo <= v <= hi):
         _reject(f"{name} = {v} is outside [{lo}, {hi}]")
     return v
 
 
+def _str(name: str, x: object) -> str:
+    if type(x) is not str:
+        _reject(f"{name} is a {type(x).__name__}, not a str")
+    return str.__str__(x)  # type: ignore[arg-type]
+
+
 def _seq(name: str, x: object, n: int) -> list:
-    """``x`` as a list of exactly ``n`` items (a 1-d sequence, or the rows of a 2-d array)."""
-    if isinstance(x, np.ndarray):
-        if x.ndim == 0 or x.dtype.kind not in "iuf":
-            _reject(f"{name} is not a sequence of {n} real numbers (an array of dtype {x.dtype}, {x.ndim}-d)")
-        if x.shape[0] != n:                 # sizes before any work
-            _reject(f"{name} has {x.shape[0]} entries, {n} required")
-        x = list(x)
-    if not isinstance(x, (list, tuple)):
-        _reject(f"{name} is a {type(x).__name__}, not a sequence")
-    if len(x) != n:
-        _reject(f"{name} has {len(x)} entries, {n} required")
-    return list(x)
+    """``x`` as a list of exactly ``n`` items: an exact list or tuple, or an exact float/int numpy
+    array (whose first axis has ``n`` entries). Sizes are checked before anything is read."""
+    if type(x) is np.ndarray:
+        if x.ndim == 0 or x.dtype.kind not in "iuf":  # type: ignore[union-attr]
+            _reject(f"{name} is not a sequence of {n} real numbers (an array of dtype {x.dtype}, {x.ndim}-d)")  # type: ignore[union-attr]
+        if x.shape[0] != n:  # type: ignore[union-attr]
+            _reject(f"{name} has {x.shape[0]} entries, {n} required")  # type: ignore[union-attr]
+        return x.astype(np.float64).tolist() if x.ndim == 1 else [r for r in x.astype(np.float64)]  # type: ignore[union-attr]
+    if type(x) not in (list, tuple):
+        _reject(f"{name} is a {type(x).__name__}, not a list, tuple or array")
+    if len(x) != n:  # type: ignore[arg-type]
+        _reject(f"{name} has {len(x)} entries, {n} required")  # type: ignore[arg-type]
+    return list(x)  # type: ignore[call-overload]
 
 
 def _vec(name: str, x: object, n: int) -> list[float]:
@@ -113,20 +127,21 @@ def _mat(name: str, x: object, rows: int, cols: int) -> list[list[float]]:
 
 
 def _robot(name: str, rb: object) -> PointMass:
+    """A fresh :class:`PointMass` built from the plain floats read off ``rb`` (exact type)."""
     if type(rb) is not PointMass:
         _reject(f"{name} is a {type(rb).__name__}, not a PointMass")
-    assert isinstance(rb, PointMass)
-    for f, hi in (("radius", LIM.MAX_RADIUS), ("a_max", LIM.MAX_ACCELERATION), ("dt", LIM.MAX_DT)):
-        v = _num(f"{name}.{f}", getattr(rb, f))
-        if not (0.0 < v <= hi):
-            _reject(f"{name}.{f} = {v} is outside (0, {hi:g}]")
-    if not rb.dt >= LIM.MIN_DT:
-        _reject(f"{name}.dt = {rb.dt} is below {LIM.MIN_DT:g}")
-    if rb.v_max is not None:
-        v = _num(f"{name}.v_max", rb.v_max)
-        if not (0.0 < v <= LIM.MAX_SPEED):
-            _reject(f"{name}.v_max = {v} is outside (0, {LIM.MAX_SPEED:g}]")
-    return rb
+    values: dict[str, float | None] = {}
+    for f in ("radius", "a_max", "dt"):
+        values[f] = _num(f"{name}.{f}", getattr(rb, f))
+    vmax = getattr(rb, "v_max")
+    values["v_max"] = None if vmax is None else _num(f"{name}.v_max", vmax)
+    try:
+        fresh = PointMass(**values)  # type: ignore[arg-type]  # the constructor checks every range
+    except InvalidInputError as e:
+        _reject(f"{name}: {e}")
+    if not fresh.a_max * fresh.dt > 0.0:
+        _reject(f"{name}: a_max dt underflows")
+    return fresh
 
 
 def _same_robot(a: PointMass, b: PointMass) -> bool:
@@ -135,13 +150,15 @@ def _same_robot(a: PointMass, b: PointMass) -> bool:
     pairs = [(a.radius, b.radius), (a.a_max, b.a_max), (a.dt, b.dt)]
     if a.v_max is not None:
         pairs.append((a.v_max, b.v_max))  # type: ignore[arg-type]
-    return all(float(x) == float(y) for x, y in pairs)      # NaN == NaN is False: fails closed
+    return all(x == y for x, y in pairs)      # plain floats (fresh robots); NaN == NaN is False
 
 
 # ---------------------------------------------------------------- the check
 def check_certificate(cert: object, world: WorldModel, robot: PointMass | None = None, *, notion: str = "ics",
-                      trust_certificate_robot: bool = False) -> None:
-    """Accept ``cert`` (return None) or raise :class:`CertificateRejected` with the reason: every
+                      trust_certificate_robot: bool = False) -> "Certificate":
+    """Accept ``cert`` - return the certificate as verified: a fresh :class:`safety.Certificate` of
+    the plain numbers that were checked, arrays read-only (use it, not the object passed in, which
+    may be anything) - or raise :class:`CertificateRejected` with the reason: every
     claim of the :class:`safety.Certificate` re-derived from the robot, state, control and ``world``
     alone by the rules of the module docstring (docs/contract.md §8), with :mod:`proofs.reference`
     and never the fast engine.
@@ -157,8 +174,6 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
     ``"passive"`` (clear while the robot moves, docs/contract.md §12.2). A certificate made under the
     other notion is rejected.
     """
-    from safety.certify import Certificate
-
     if notion not in ("ics", "passive"):
         raise InvalidInputError("notion", notion, "'ics' or 'passive'")
     if robot is None and trust_certificate_robot is not True:
@@ -182,8 +197,9 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
     directions = _int("directions", cert.directions, 1, LIM.MAX_DIRECTIONS)
     swerve_steps = _int("swerve_steps", cert.swerve_steps, 0, LIM.MAX_SWERVE_STEPS)
     m = _int("substeps", cert.substeps, 1, LIM.MAX_SUBSTEPS)
-    if not (isinstance(cert.notion, str) and cert.notion == notion):
-        _reject(f"the certificate was made under notion {cert.notion!r}; {notion!r} was asked for")
+    cert_notion = _str("notion", cert.notion)
+    if not cert_notion == notion:
+        _reject(f"the certificate was made under notion {cert_notion!r}; {notion!r} was asked for")
     margin = _num("margin", cert.margin)
     if not margin >= LIM.MIN_MARGIN:
         _reject(f"margin = {margin} is below the checker's floor {LIM.MIN_MARGIN:g} m (the rounding bound of the "
@@ -197,17 +213,18 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
     wit = _seq("witness", cert.witness, 2)
     j = _int("witness[0]", wit[0], 0, LIM.MAX_DIRECTIONS)
     k = _int("witness[1]", wit[1], 0, LIM.MAX_SWERVE_STEPS)
-    digest = cert.world_digest
-    if not isinstance(digest, str):
-        _reject("world_digest is not a string")
+    digest = _str("world_digest", cert.world_digest)
     N = len(world.obstacles)
     G_max = (LIM.MAX_PERIODS + 2) * m + 1
     times_raw = cert.times
-    n_times = len(times_raw) if isinstance(times_raw, (list, tuple)) or (
-        isinstance(times_raw, np.ndarray) and times_raw.ndim == 1) else -1
-    if not (1 <= n_times <= G_max and N * n_times <= LIM.MAX_CHECK_WORK):
-        _reject(f"the certificate has {n_times} sample times for {N} obstacles: at most {G_max} samples and "
-                f"{LIM.MAX_CHECK_WORK} obstacle-samples are checked")
+    n_times = len(times_raw) if type(times_raw) in (list, tuple) or (    # type: ignore[arg-type]
+        type(times_raw) is np.ndarray and times_raw.ndim == 1) else -1   # type: ignore[union-attr]
+    # the work: every sample against every obstacle (positions by bisection), plus each obstacle's
+    # knots (samples, vertices) once for its trace
+    knots = sum(len(getattr(o, "times", getattr(o, "vertices", ()))) for o in world.obstacles)
+    if not (1 <= n_times <= G_max and n_times * N + knots <= LIM.MAX_CHECK_WORK):
+        _reject(f"the certificate has {n_times} sample times for {N} obstacles ({knots} knots): at most "
+                f"{G_max} samples and {LIM.MAX_CHECK_WORK} obstacle-samples and knots are checked")
     # 8. the world
     if not (digest == world.digest()):
         _reject("world model digest differs: the certificate was made for another world model")
@@ -223,12 +240,16 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
         _reject(f"next_state {claimed_next} is not step(state, control) = {list(first.end)}")
     if rb.v_max is not None and not math.hypot(first.end[2], first.end[3]) <= rb.v_max * (1 + 1e-9):
         _reject("the control drives the speed above v_max")
-    # 3. the witness
+    # 3. the witness, in the valid range (T9) before anything is integrated
     if not (k <= swerve_steps and (k == 0 or j < directions)):
         _reject(f"witness {(j, k)} is not in the maneuver family")
     top = math.hypot(first.end[2], first.end[3]) + k * rb.a_max * rb.dt
-    if not (top / (rb.a_max * rb.dt) + k + 2 <= LIM.MAX_PERIODS + 1):
-        _reject(f"witness {(j, k)} from the next state takes more than {LIM.MAX_PERIODS} periods")
+    if rb.v_max is None and not top <= LIM.MAX_SPEED:
+        _reject(f"witness {(j, k)} swerves up to {top} m/s, above {LIM.MAX_SPEED:g} m/s: outside the valid range")
+    if not (top / (rb.a_max * rb.dt) + k + 3 <= LIM.MAX_PERIODS + 2
+            and (top / (rb.a_max * rb.dt) + k + 3) * rb.dt <= LIM.MAX_HORIZON + 2 * rb.dt):
+        _reject(f"witness {(j, k)} from the next state takes more than {LIM.MAX_PERIODS} periods or "
+                f"{LIM.MAX_HORIZON:g} s: outside the valid range")
     fam = BrakingManeuvers(directions, swerve_steps)
     tail, admitted = _maneuver_path(rb, fam, first.end, 0 if k == 0 else j, k)
     if not admitted:
@@ -314,3 +335,14 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
         _reject(f"the recomputed clearance {best} is not above the margin {margin}")
     if not (best >= claim - TOL * max(1.0, abs(best)) if math.isfinite(claim) else best == math.inf):
         _reject(f"claimed clearance {claim} exceeds the recomputed bound {best}")
+    def ro(x: object) -> np.ndarray:
+        a = np.array(x, dtype=np.float64)
+        a.setflags(write=False)
+        return a
+
+    return Certificate(robot=rb, directions=directions, swerve_steps=swerve_steps, substeps=m, notion=cert_notion,
+                       margin=margin, state=ro(s), control=ro(u), next_state=ro(first.end), witness=(j, k),
+                       world_digest=digest, times=ro([t for (t, _, _, _) in samples]), robot_speed_bounds=ro(L_robot),
+                       obstacle_speed_bounds=ro(wob).reshape(N, G - 1), distances=ro(distances).reshape(N, G),
+                       rest_point=ro([ex, ey]), rest_distances=ro(rest_claims), wall_clearance=wall_claim,
+                       clearance=claim)

@@ -24,6 +24,7 @@ Definitions (proved sound in ``proofs/THEOREMS.md``):
 
 from __future__ import annotations
 
+import bisect
 import math
 from typing import Any
 
@@ -130,9 +131,12 @@ class RawObstacle:
         if self.kind != "sampled":
             return self.w
         w = math.hypot(self.v[0], self.v[1]) if tb > self.t[-1] else 0.0
-        for i, sp in enumerate(self.seg_speed):
+        # the segments i with t[i] < tb and t[i + 1] > ta (found by bisection, then tested as stated)
+        lo = max(0, bisect.bisect_right(self.t, ta) - 1)
+        hi = min(len(self.seg_speed), bisect.bisect_left(self.t, tb))
+        for i in range(lo, hi):
             if self.t[i] < tb and self.t[i + 1] > ta:
-                w = max(w, sp)
+                w = max(w, self.seg_speed[i])
         return w
 
     def at(self, t: float) -> tuple[float, float]:
@@ -144,15 +148,12 @@ class RawObstacle:
             tt, q = self.t, self.q
             if t >= tt[-1]:
                 return (q[-1][0] + self.v[0] * (t - tt[-1]), q[-1][1] + self.v[1] * (t - tt[-1]))
-            i = 0
-            while tt[i + 1] < t:
-                i += 1
+            i = max(0, bisect.bisect_left(tt, t) - 1)       # the first i with tt[i + 1] >= t
             f = (t - tt[i]) / (tt[i + 1] - tt[i])
             return (q[i][0] + f * (q[i + 1][0] - q[i][0]), q[i][1] + f * (q[i + 1][1] - q[i][1]))
         s = math.fmod(self.phase + self.speed * t, self.length)
-        i = 0
-        while i < len(self.cum) - 2 and self.cum[i + 1] < s:
-            i += 1
+        # the first i with cum[i + 1] >= s (at most the last segment)
+        i = min(max(0, bisect.bisect_left(self.cum, s) - 1), len(self.cum) - 2)
         seg = self.cum[i + 1] - self.cum[i]
         f = 0.0 if seg == 0.0 else (s - self.cum[i]) / seg
         q = self.q

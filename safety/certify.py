@@ -119,6 +119,15 @@ class Certificate:
 
     ok: ClassVar[Literal[True]] = True
 
+    def __post_init__(self) -> None:
+        for f in ("state", "control", "next_state", "times", "robot_speed_bounds", "obstacle_speed_bounds",
+                  "distances", "rest_point", "rest_distances"):
+            x = getattr(self, f)
+            if type(x) is np.ndarray and x.flags.writeable:   # a certificate cannot change afterwards
+                x = x.copy()
+                x.setflags(write=False)
+                object.__setattr__(self, f, x)
+
     @property
     def t_stop(self) -> float:
         """When the witness is at rest [s] (model time from the start of ``state``'s period: the last
@@ -201,12 +210,12 @@ class Certificate:
         return cls.from_dict(d)
 
     def check(self, world: WorldModel, robot: PointMass | None = None, *, notion: str = "ics",
-              trust_certificate_robot: bool = False) -> None:
-        """Re-verify with the independent checker against ``world`` (returns None, or raises
+              trust_certificate_robot: bool = False) -> "Certificate":
+        """Re-verify with the independent checker against ``world`` (returns the verified certificate, or raises
         ``proofs.CertificateRejected`` with the reason); see :func:`proofs.check_certificate` for
         ``robot`` and ``trust_certificate_robot`` (without either it raises :class:`InvalidInputError`)."""
         from proofs import check_certificate  # the checker lives apart from the engine
-        check_certificate(self, world, robot=robot, notion=notion, trust_certificate_robot=trust_certificate_robot)
+        return check_certificate(self, world, robot=robot, notion=notion, trust_certificate_robot=trust_certificate_robot)
 
 
 def _no_constant(name: str) -> None:

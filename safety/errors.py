@@ -2,6 +2,12 @@
 
 from __future__ import annotations
 
+import reprlib
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict = 3, 8, 8, 8
+_REPR.maxstring, _REPR.maxother, _REPR.maxlong = 120, 120, 60
+
 __all__ = ["SafetyError", "InvalidInputError"]
 
 
@@ -24,7 +30,7 @@ class InvalidInputError(SafetyError, ValueError):
         self.expected = expected
         if type(value).__module__ == "numpy" and hasattr(value, "item") and getattr(value, "ndim", 1) == 0:
             value = value.item()         # show 1.0, not np.float64(1.0)
-        shown = repr(value)
+        shown = _REPR.repr(value)     # bounded depth and length: a hostile value cannot recurse
         if len(shown) > 200:
             shown = shown[:200] + "..."
         super().__init__(f"{field} must be {expected}, got {shown}")

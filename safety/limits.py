@@ -23,7 +23,7 @@ limits a bound ``c(e) > margin >= MIN_MARGIN`` implies a true clearance ``> 0``.
 
 from __future__ import annotations
 
-__all__ = ["MAX_COORDINATE", "MAX_SPEED", "MAX_TIME", "MAX_HORIZON", "MAX_RADIUS", "MAX_ACCELERATION",
+__all__ = ["MAX_COORDINATE", "MAX_SPEED", "MAX_TIME", "MAX_HORIZON", "MAX_RADIUS", "MAX_ACCELERATION", "MIN_ACCELERATION",
            "MIN_DT", "MAX_DT", "MAX_PERIODS", "MAX_DIRECTIONS", "MAX_SWERVE_STEPS", "MAX_SUBSTEPS",
            "MAX_OBSTACLES", "MAX_SAMPLES", "MIN_MARGIN", "MAX_CHECK_WORK"]
 
@@ -37,8 +37,8 @@ MAX_TIME = 1e3
 MAX_HORIZON = 1e3
 #: Robot and obstacle radius [m].
 MAX_RADIUS = 1e3
-#: ``a_max`` [m/s^2] (100 g).
-MAX_ACCELERATION = 1e3
+#: ``a_max`` [m/s^2] (100 g), and at least 1e-3 (``a_max dt`` must not underflow).
+MAX_ACCELERATION, MIN_ACCELERATION = 1e3, 1e-3
 #: Control period ``dt`` [s].
 MIN_DT, MAX_DT = 1e-3, 10.0
 #: Periods of one maneuver (``k`` swerves + the brake); more is refused, not computed.

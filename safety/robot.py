@@ -70,7 +70,7 @@ class PointMass:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "radius", V.real("robot.radius", self.radius, positive=True, maximum=LIM.MAX_RADIUS))
-        object.__setattr__(self, "a_max", V.real("robot.a_max", self.a_max, positive=True,
+        object.__setattr__(self, "a_max", V.real("robot.a_max", self.a_max, minimum=LIM.MIN_ACCELERATION,
                                                  maximum=LIM.MAX_ACCELERATION))
         object.__setattr__(self, "dt", V.real("robot.dt", self.dt, minimum=LIM.MIN_DT, maximum=LIM.MAX_DT))
         if self.v_max is not None:
