@@ -281,18 +281,26 @@ def _main_paper(p: argparse.ArgumentParser, a: argparse.Namespace) -> int:
     text = report(lean, {**config.to_dict(), "runs": a.runs})
     write_atomic(out / "report.md", text)
     print(text)
-    if a.no_plots:
-        removed = plots.remove_plots(out)
-        print("plots: skipped (--no-plots)" + (f"; removed the old ones ({len(removed)})" if removed else ""))
-    elif not plots.available():
-        plots.remove_plots(out)
-        print("plots: skipped, they need matplotlib: pip install 'ics-safety[plots]'", file=sys.stderr)
-    else:
+    if _plots_wanted(a, out, plots.remove_plots):
         traj = next(r for s, r in zip(specs, records) if s.key == traj_key)
         made = plots.plot_all(lean, make_scenario(config, a.seed), traj, out, slice_tf=traj_tf)
         print("plots: " + ", ".join(str(q) for q in made))
     print(f"results: {out / 'results.json'}, {out / 'results.csv'}, {out / 'report.md'}")
     return 0
+
+
+def _plots_wanted(a: argparse.Namespace, out: Path, remove) -> bool:
+    """Whether to draw the plots; if not (``--no-plots``, or no matplotlib), the old ones are removed
+    (plots always describe the current results) and one line says why."""
+    if a.no_plots:
+        removed = remove(out)
+        print("plots: skipped (--no-plots)" + (f"; removed the old ones ({len(removed)})" if removed else ""))
+        return False
+    if not plots.available():
+        remove(out)
+        print("plots: skipped, they need matplotlib: pip install 'ics-safety[plots]'", file=sys.stderr)
+        return False
+    return True
 
 
 # ------------------------------------------------------------------------------------------ crowds
@@ -390,13 +398,7 @@ def _main_crowd(p: argparse.ArgumentParser, a: argparse.Namespace) -> int:
     text = crowd_report(lean, settings)
     write_atomic(out / "report.md", text)
     print(text)
-    if a.no_plots:
-        removed = plots.remove_crowd_plots(out)
-        print("plots: skipped (--no-plots)" + (f"; removed the old ones ({len(removed)})" if removed else ""))
-    elif not plots.available():
-        plots.remove_crowd_plots(out)
-        print("plots: skipped, they need matplotlib: pip install 'ics-safety[plots]'", file=sys.stderr)
-    else:
+    if _plots_wanted(a, out, plots.remove_crowd_plots):
         by_key = {s.key: r for s, r in zip(specs, records)}
         traj = {label: by_key[t.key] for label, t in traj_specs.items()}
         made = plots.crowd_plot_all(lean, scenes, traj, out, names)

@@ -40,3 +40,11 @@ def run(scheme, world: S.WorldModel, start, goal, steps: int) -> dict:
         wall_in = ws is not None and bool(min(s[0] - r - ws.xmin, s[1] - r - ws.ymin,
                                               ws.xmax - s[0] - r, ws.ymax - s[1] - r) < 0)
     return {"collisions": contacts, "no_admissible": no_adm, "first_hit": first_hit, "final": s}
+
+
+def witness_control(checker: S.ICSChecker, state, witness) -> np.ndarray:
+    """The first control of maneuver ``witness`` from ``state`` (zero for a robot at rest whose
+    witness is to stay at rest): the control the kernel theorem (T6) says is admissible."""
+    plan = checker.maneuvers.plan(checker.robot, state)
+    i = checker.maneuvers.index(witness)
+    return plan.controls[0, i] if plan.n_periods[i] else np.zeros(2)

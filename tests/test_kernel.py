@@ -6,6 +6,7 @@ from hypothesis import given, settings, strategies as st
 import safety as S
 from proofs import ReferenceChecker
 from safety import strategies as sst
+from tests.closed_loop import witness_control
 from benchmarks.simulate import period_contacts
 
 
@@ -22,9 +23,7 @@ def test_kernel_theorem(robot, world, data):
     v = checker.check(s, world)
     if v.is_ics:
         return
-    plan = fam.plan(robot, s)
-    i = fam.index(v.witness)
-    u = plan.controls[0, i] if plan.n_periods[i] else np.zeros(2)
+    u = witness_control(checker, s, v.witness)
     kernel = checker.kernel(s)
     assert np.any(np.all(np.abs(kernel - u) <= 1e-12, axis=1)), "first control of the witness is in Kernel(s)"
     assert ref.transition_clearance(s, u, world) > ref.margin
@@ -49,9 +48,7 @@ def test_following_the_kernel_never_collides(robot, world, data):
         return
     for _ in range(60):
         assert not v.is_ics
-        plan = checker.maneuvers.plan(robot, s)
-        i = checker.maneuvers.index(v.witness)
-        u = plan.controls[0, i] if plan.n_periods[i] else np.zeros(2)
+        u = witness_control(checker, s, v.witness)
         # the true motion over this period, exactly (quadratic robot piece vs piecewise-linear obstacles)
         hits, wall = period_contacts(s, u, robot.dt, robot.radius, world)
         assert not hits.any() and not wall
@@ -105,9 +102,7 @@ def test_certify_accepts_the_witness_first_control(robot, world, data):
     v = checker.check(s, world)
     if v.is_ics:
         return
-    plan = checker.maneuvers.plan(robot, s)
-    i = checker.maneuvers.index(v.witness)
-    u = plan.controls[0, i] if plan.n_periods[i] else np.zeros(2)
+    u = witness_control(checker, s, v.witness)
     cert = S.certify(checker, s, u, world)
     assert cert.ok, (cert.reason, cert.message)
     check_certificate(cert, world, robot)
@@ -153,9 +148,7 @@ def test_kernel_theorem_at_bisected_boundary_states(robot, world, data):
     s = _boundary_states(robot, world, base, direction)
     v = checker.check(s, world)
     assert not v.is_ics
-    plan = checker.maneuvers.plan(robot, s)
-    i = checker.maneuvers.index(v.witness)
-    u = plan.controls[0, i] if plan.n_periods[i] else np.zeros(2)
+    u = witness_control(checker, s, v.witness)
     got = checker.first_admissible(s, u[None, :], world)
     assert got is not None and got[0] == 0, "the witness's first control is admissible (exact form of T6)"
     s1 = robot.step(s, u)

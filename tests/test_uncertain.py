@@ -10,6 +10,7 @@ from hypothesis import given, settings, strategies as st
 import safety as S
 from proofs import CertificateRejected, ReferenceChecker, check_certificate
 from safety import strategies as sst
+from tests.closed_loop import witness_control
 
 ROBOT = S.PointMass(0.3, 2.0, 0.1, 1.5)
 REST_ONLY = S.BrakingManeuvers(1, 0)      # E(s) = {brake}: from rest, "stay at rest forever"
@@ -172,9 +173,7 @@ def test_kernel_theorem_for_both_notions_with_growth(robot, world, notion, data)
     v = checker.check(s, world)
     if v.is_ics:
         return
-    plan = checker.maneuvers.plan(robot, s)
-    i = checker.maneuvers.index(v.witness)
-    u = plan.controls[0, i] if plan.n_periods[i] else np.zeros(2)
+    u = witness_control(checker, s, v.witness)
     got = checker.first_admissible(s, u[None, :], world)
     assert got is not None and got[0] == 0
     s1 = robot.step(s, u)
@@ -240,9 +239,7 @@ def test_containment_form_of_the_kernel_theorem(robot, world, notion, data):
     v = checker.check(s, world)
     if v.is_ics:
         return
-    plan = checker.maneuvers.plan(robot, s)
-    i = checker.maneuvers.index(v.witness)
-    u = plan.controls[0, i] if plan.n_periods[i] else np.zeros(2)
+    u = witness_control(checker, s, v.witness)
     s1 = robot.step(s, u)
     shifted = world.shifted(robot.dt)
     inner = []
