@@ -106,7 +106,9 @@ def _seq(name: str, x: object, n: int) -> list:
     """``x`` as a list of exactly ``n`` items: an exact list or tuple, or an exact float/int numpy
     array (whose first axis has ``n`` entries). Sizes are checked before anything is read."""
     if type(x) is np.ndarray:
-        if x.ndim == 0 or x.dtype.kind not in "iuf":  # type: ignore[union-attr]
+        if not (x.ndim in (1, 2) and x.size <= LIM.MAX_CHECK_WORK):  # type: ignore[union-attr]
+            _reject(f"{name} is an array of shape {x.shape}: not a vector or matrix of bounded size")  # type: ignore[union-attr]
+        if x.dtype.kind not in "iuf":  # type: ignore[union-attr]
             _reject(f"{name} is not a sequence of {n} real numbers (an array of dtype {x.dtype}, {x.ndim}-d)")  # type: ignore[union-attr]
         if x.shape[0] != n:  # type: ignore[union-attr]
             _reject(f"{name} has {x.shape[0]} entries, {n} required")  # type: ignore[union-attr]
@@ -295,11 +297,16 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
     if not (_agrees(rest_point[0], ex) and _agrees(rest_point[1], ey)):
         _reject(f"rest point {rest_point} is not where the witness stops ({ex}, {ey})")
     best = math.inf       # this checker's own clearance bound: the verdict rests on it alone
+    out_d: list[list[float]] = []         # the numbers checked, returned in the verified certificate
+    out_w: list[list[float]] = []
+    out_rest: list[float] = []
     for i, o in enumerate(world.obstacles):
         ob = RawObstacle(o)
         R = rb.radius + ob.radius
         d = [_dist(x, y, *ob.at(t)) for (t, x, y, _) in samples]
         grow = [ob.radius_at(t) - ob.radius for (t, _, _, _) in samples]      # 0 without growth (T10)
+        out_d.append(d)
+        out_w.append([])
         for g in range(G):
             if not _agrees(distances[i][g], d[g]):
                 _reject(f"obstacle {i}: distance at t = {samples[g][0]} claimed {distances[i][g]}, recomputed {d[g]}")
@@ -308,13 +315,15 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
             if not wob[i][g] >= true_w - TOL * max(1.0, true_w):
                 _reject(f"obstacle {i}: claimed speed bound {wob[i][g]} on interval {g} is below its speed there "
                         f"({true_w})")
-            bound = 0.5 * ((d[g] - grow[g]) + (d[g + 1] - grow[g + 1]) - (L_robot[g] + max(wob[i][g], true_w)) * h) - R
+            out_w[-1].append(max(wob[i][g], true_w))
+            bound = 0.5 * ((d[g] - grow[g]) + (d[g + 1] - grow[g + 1]) - (L_robot[g] + out_w[-1][g]) * h) - R
             if not bound > margin:
                 _reject(f"obstacle {i}: Lipschitz bound {bound} on [{samples[g][0]}, {samples[g + 1][0]}] "
                         f"is not above the margin {margin}")
             best = min(best, bound)
         # 6. rest phase
         true = ob.trace_distance(ex, ey, full.t_stop)
+        out_rest.append(true)
         if not _agrees(rest_claims[i], true):
             _reject(f"obstacle {i}: rest distance claimed {rest_claims[i]}, exact {true}")
         if notion == "ics":     # the robot rests forever: clear of the largest radius ahead
@@ -329,12 +338,14 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
         if not walls > margin:
             _reject(f"wall clearance {walls} is not above the margin {margin}")
         best = min(best, walls)
+        wall_claim = walls
     elif not wall_claim == math.inf:
         _reject(f"wall clearance claimed {wall_claim} in a world without walls (inf)")
     if not best > margin:      # also catches a NaN that slipped through anything above
         _reject(f"the recomputed clearance {best} is not above the margin {margin}")
     if not (best >= claim - TOL * max(1.0, abs(best)) if math.isfinite(claim) else best == math.inf):
         _reject(f"claimed clearance {claim} exceeds the recomputed bound {best}")
+
     def ro(x: object) -> np.ndarray:
         a = np.array(x, dtype=np.float64)
         a.setflags(write=False)
@@ -343,6 +354,6 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
     return Certificate(robot=rb, directions=directions, swerve_steps=swerve_steps, substeps=m, notion=cert_notion,
                        margin=margin, state=ro(s), control=ro(u), next_state=ro(first.end), witness=(j, k),
                        world_digest=digest, times=ro([t for (t, _, _, _) in samples]), robot_speed_bounds=ro(L_robot),
-                       obstacle_speed_bounds=ro(wob).reshape(N, G - 1), distances=ro(distances).reshape(N, G),
-                       rest_point=ro([ex, ey]), rest_distances=ro(rest_claims), wall_clearance=wall_claim,
-                       clearance=claim)
+                       obstacle_speed_bounds=ro(out_w).reshape(N, G - 1), distances=ro(out_d).reshape(N, G),
+                       rest_point=ro([ex, ey]), rest_distances=ro(out_rest), wall_clearance=wall_claim,
+                       clearance=min(claim, best))

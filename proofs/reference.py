@@ -94,9 +94,16 @@ class RawObstacle:
             self.kind = "periodic"
             self.q = [(float(a), float(b)) for a, b in pred.vertices]
             self.q.append(self.q[0])
+            # arc lengths: compensated prefix sums of the edge lengths (a running sum drifts by a
+            # rounding per edge; with the compensation each is within an ulp or so of the exact sum)
             self.cum = [0.0]
+            total = comp = 0.0
             for i in range(len(self.q) - 1):
-                self.cum.append(self.cum[-1] + _dist(*self.q[i], *self.q[i + 1]))
+                e = _dist(*self.q[i], *self.q[i + 1])
+                nxt = total + e
+                comp += (total - nxt) + e if abs(total) >= abs(e) else (e - nxt) + total
+                total = nxt
+                self.cum.append(total + comp)
             self.length = self.cum[-1]
             self.speed = float(pred.speed)
             self.phase = float(pred.phase)

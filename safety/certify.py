@@ -64,6 +64,9 @@ def _unbounded(field: str, x: object) -> float:
 def _list(field: str, x: object, n: int | None, limit: int) -> list:
     """``x`` is a list (of length ``n`` when given, at most ``limit``)."""
     if isinstance(x, np.ndarray):
+        if not (x.ndim in (1, 2) and x.size <= limit and (n is None or x.shape[0] == n)):   # before any copy
+            raise InvalidInputError(field, f"an array of shape {x.shape}",
+                                    f"a list of {n if n is not None else f'at most {limit}'} entries")
         x = x.tolist()
     if not isinstance(x, list) or (n is not None and len(x) != n) or len(x) > limit:
         want = f"a list of {n} entries" if n is not None else f"a list of at most {limit} entries"

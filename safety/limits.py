@@ -25,7 +25,7 @@ from __future__ import annotations
 
 __all__ = ["MAX_COORDINATE", "MAX_SPEED", "MAX_TIME", "MAX_HORIZON", "MAX_RADIUS", "MAX_ACCELERATION", "MIN_ACCELERATION",
            "MIN_DT", "MAX_DT", "MAX_PERIODS", "MAX_DIRECTIONS", "MAX_SWERVE_STEPS", "MAX_SUBSTEPS",
-           "MAX_OBSTACLES", "MAX_SAMPLES", "MIN_MARGIN", "MAX_CHECK_WORK"]
+           "MAX_OBSTACLES", "MAX_SAMPLES", "MAX_PATH_LENGTH", "MIN_MARGIN", "MAX_CHECK_WORK"]
 
 #: |coordinate| of a position, vertex, workspace bound [m] (10 km: re-centre geodetic frames).
 MAX_COORDINATE = 1e4
@@ -45,6 +45,9 @@ MIN_DT, MAX_DT = 1e-3, 10.0
 MAX_PERIODS = 1000
 #: Maneuver family sizes and samples per period.
 MAX_DIRECTIONS, MAX_SWERVE_STEPS, MAX_SUBSTEPS = 1024, 100, 64
+#: The length of a periodic prediction's closed path [m]: arc lengths stay small enough that their
+#: (compensated) prefix sums and ``phase + speed t`` round far below the margin.
+MAX_PATH_LENGTH = 1e6
 #: Obstacles in one world model, samples (or vertices) in one prediction.
 MAX_OBSTACLES, MAX_SAMPLES = 10_000, 10_000
 #: The least margin [m] a certified clearance must exceed (checker and certificate checker):

@@ -113,11 +113,26 @@ def _growth_dict(o: "Prediction") -> dict:
 
 
 def _regrown(new: "Prediction", old: "Prediction", dt: float) -> "Prediction":
-    """``new`` (the shifted motion) with the growth law of ``old`` seen from ``dt``: radius ``r(dt)``."""
-    object.__setattr__(new, "radius", old.radius_at(dt))
+    """``new`` (the shifted motion) with the growth law of ``old`` seen from ``dt``: radius ``r(dt)``
+    (refused beyond the valid range, as a constructor would)."""
+    object.__setattr__(new, "radius", _radius(old.radius_at(dt)))
     object.__setattr__(new, "growth", old.growth)
     object.__setattr__(new, "max_radius", old.max_radius)
     return new
+
+
+def _prefix_sums(xs: np.ndarray) -> np.ndarray:
+    """``[0, x0, x0 + x1, ...]`` by compensated (Neumaier) summation: each entry within an ulp or so of
+    the exact prefix sum, however many terms (a plain running sum drifts by one rounding per term)."""
+    out = np.empty(xs.shape[0] + 1)
+    out[0] = 0.0
+    s = c = 0.0
+    for i, x in enumerate(xs.tolist()):
+        t = s + x
+        c += (s - t) + x if abs(s) >= abs(x) else (x - t) + s
+        s = t
+        out[i + 1] = s + c
+    return out
 
 
 def _shift(dt: object) -> float:
@@ -438,6 +453,9 @@ class SampledPrediction(Prediction):
             # times stay strictly increasing (the motion moves by at most w * ulp(t), far below the margin)
             live = np.concatenate([[True], np.diff(times) > 0.0])
             times, pos = times[live], pos[live]
+        if not np.abs(pos[0]).max() <= LIM.MAX_COORDINATE:     # the tail carried it out of range
+            raise InvalidInputError("shifted(dt)", dt, "a shift that keeps the prediction within "
+                                    f"{LIM.MAX_COORDINATE:g} m (the valid range)")
         return _regrown(SampledPrediction._trusted(times, pos, self.radius, self.tail_velocity), self, dt)  # type: ignore[return-value]
 
     @classmethod
@@ -500,14 +518,17 @@ class PeriodicPrediction(Prediction):
             raise InvalidInputError("prediction.vertices", v.tolist(), "a list of at least 2 vertices")
         closed = np.vstack([v, v[:1]])
         seg = np.hypot(*np.diff(closed, axis=0).T)
-        length = float(seg.sum())
+        cum = _prefix_sums(seg)            # compensated: each arc length within an ulp of the exact sum
+        length = float(cum[-1])
         if not length > 0.0:
             raise InvalidInputError("prediction.vertices", v.tolist(), "a path of positive length")
         object.__setattr__(self, "vertices", v)
         object.__setattr__(self, "speed", V.real("prediction.speed", speed, nonnegative=True, maximum=LIM.MAX_SPEED))
         object.__setattr__(self, "radius", _radius(radius))
         object.__setattr__(self, "phase", V.real("prediction.phase", phase) % length)
-        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        if not length <= LIM.MAX_PATH_LENGTH:
+            raise InvalidInputError("prediction.vertices", f"a closed path of {length:.6g} m",
+                                    f"a closed path of at most {LIM.MAX_PATH_LENGTH:g} m (the valid range)")
         cum.setflags(write=False)
         closed.setflags(write=False)
         object.__setattr__(self, "_closed", closed)
