@@ -338,3 +338,23 @@ def test_fuzz_objects_with_non_finite_entries_are_rejected(field, value, where):
         return
     with pytest.raises(CertificateRejected):
         check_certificate(bad, world, ROBOT)
+
+
+@settings(max_examples=80)
+@given(st.floats(-9_950.0, 9_930.0), st.floats(-9_950.0, 9_930.0), st.data())
+def test_engines_agree_with_the_reference_anywhere_in_the_valid_range(x0, y0, data):
+    """T9 as a property: worlds and states placed anywhere in the valid range (up to its edge) get the
+    same verdicts from both engines and the reference; and one step outside it is refused."""
+    from safety import strategies as sst
+    region = (x0, y0, x0 + 20.0, y0 + 20.0)
+    robot = data.draw(sst.robots())
+    world = data.draw(sst.worlds(region=region, max_speed=6.0))
+    s = data.draw(sst.states(robot, world, region=region))
+    want = ReferenceChecker(robot).check(s, world).is_ics
+    assert S.ICSChecker(robot).check(s, world).is_ics == want
+    assert S.ICSChecker(robot, compiled=False).check(s, world).is_ics == want
+    far = data.draw(st.floats(1.0001, 1e6)) * S.limits.MAX_COORDINATE
+    with pytest.raises(S.InvalidInputError):
+        S.ICSChecker(robot).check([far, s[1], s[2], s[3]], world)
+    with pytest.raises(S.InvalidInputError):
+        S.LinearPrediction([far, 0.0], [0.0, 0.0], 1.0)
