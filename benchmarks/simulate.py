@@ -19,8 +19,10 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from safety.exact import min_distance
+from safety.world import _motion
 from schemes import Scheme
 
 from .scenario import Scenario, world_model
@@ -94,12 +96,64 @@ def period_contacts(state: np.ndarray, u: np.ndarray, dt: float, radius: float, 
     return hits, wall
 
 
+@njit(cache=True, fastmath=False)
+def _velocity_changes(dt, kind, first, count, xp, par):
+    """Every time in ``(0, dt)`` at which some built-in prediction of a model changes velocity (the
+    ``breakpoints`` of each: a sampled one's knots, a periodic one's vertex crossings)."""
+    out = []
+    for i in range(kind.shape[0]):
+        a = first[i]
+        n = count[i]
+        if kind[i] == 1:
+            for k in range(a, a + n):
+                if 0.0 < xp[k] < dt:
+                    out.append(xp[k])
+        elif kind[i] == 2 and par[i, 1] > 0.0:
+            phase, speed, length = par[i, 0], par[i, 1], par[i, 2]
+            s0 = phase
+            s1 = phase + speed * dt
+            for m in range(math.floor(s0 / length), math.floor(s1 / length) + 1):
+                for k in range(a, a + n - 1):
+                    arc = m * length + xp[k]
+                    if s0 < arc < s1:
+                        out.append((arc - phase) / speed)
+    return np.array(out, dtype=np.float64)
+
+
+def _growth_law(world) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r = np.array([o.radius for o in world.obstacles], dtype=float)
+    g = np.array([o.growth for o in world.obstacles], dtype=float)
+    cap = np.array([np.inf if o.max_radius is None else o.max_radius for o in world.obstacles], dtype=float)
+    return r, g, cap
+
+
 def period_violations(model, truth, dt: float) -> np.ndarray:
     """Which obstacles' true disks leave the model's disks during ``[0, dt]`` (bool array): the
     excess ``|b_true(t) - b_model(t)| + r_true(t) - r_model(t)`` is convex between the motions'
     breakpoints and the growth's cap (a convex norm of a piecewise-linear difference, less a concave
     radius), so its maximum is at those times - computed there exactly, counted above
     :data:`VIOLATION_TOL`."""
+    mt, mm = _motion(truth), _motion(model)
+    if mt is not None and mm is not None:
+        # the built-in kinds: every obstacle at once, on the union of all their velocity changes and
+        # cap times (more times than each needs: its own maxima are among them)
+        rt, gt, ct = _growth_law(truth)
+        rm, gm, cm = _growth_law(model)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            caps = np.concatenate([(ct - rt) / gt, (cm - rm) / gm])
+        caps = caps[np.isfinite(caps) & (caps > 0.0) & (caps < dt)]
+        ts = np.unique(np.concatenate([[0.0, dt], caps, _velocity_changes(dt, mt[0], mt[1], mt[2], mt[3], mt[6]),
+                                       _velocity_changes(dt, mm[0], mm[1], mm[2], mm[3], mm[6])]))
+        gap = np.hypot(*np.moveaxis(truth.centres(ts) - model.centres(ts), -1, 0))          # (N, T)
+        excess = gap + (np.minimum(rt[:, None] + gt[:, None] * ts[None], ct[:, None])
+                        - np.minimum(rm[:, None] + gm[:, None] * ts[None], cm[:, None]))
+        return excess.max(axis=1) > VIOLATION_TOL if len(ts) else np.zeros(len(truth.obstacles), bool)
+    return _violations_each(model, truth, dt)
+
+
+def _violations_each(model, truth, dt: float) -> np.ndarray:
+    """:func:`period_violations` obstacle by obstacle, through each prediction's own methods (any
+    kind; the definition the vectorised path is tested against)."""
     out = np.zeros(len(truth.obstacles), dtype=bool)
     for i, (o, q) in enumerate(zip(truth.obstacles, model.obstacles)):
         cuts = [0.0, dt]

@@ -240,3 +240,23 @@ def test_period_violations_is_exact():
     turn = S.WorldModel([S.SampledPrediction([0, 0.05, 1.0], [[0, 0], [0.05, 0], [0.05, 0.95]], 0.5)])
     late = S.WorldModel([S.SampledPrediction([0, 0.05, 1.0], [[0, 0], [0.05, 0], [1.0, 0.0]], 0.5)])
     assert period_violations(late, turn, 0.1).all()        # they part at the knot inside the period
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_period_violations_vectorised_equals_each(seed):
+    """The all-obstacles-at-once path equals the per-obstacle definition (breakpoints of each), on
+    random truths and perturbed, growing models of every built-in kind."""
+    from benchmarks.simulate import _violations_each, period_violations
+    rng = np.random.default_rng(seed)
+    sc = make_scenario(CFG, seed)
+    for t in (0.0, 7.3, 41.0):
+        truth = sc.truth(t)
+        for t_f in (1.0, math.inf):
+            model = world_model(truth, t_f)
+            assert not period_violations(model, truth, 0.1).any()
+            from safety.strategies import uncertain
+            bent = S.WorldModel([uncertain(o, float(rng.uniform(0, 0.3)) * (i % 2), None)
+                                 if i % 3 else S.LinearPrediction(o.position(0.0) + rng.normal(0, 1e-3, 2),
+                                                                  rng.normal(0, 5, 2), o.radius)
+                                 for i, o in enumerate(model.obstacles)], model.workspace)
+            assert np.array_equal(period_violations(bent, truth, 0.1), _violations_each(bent, truth, 0.1))
