@@ -52,9 +52,10 @@ class RunResult:
     #: steps in which some obstacle's true disk left the disk the model promised for that period
     #: (docs/contract.md §12.3)
     model_violations: int = 0
-    #: contacts in a step whose control was certified (admissible) with no violation by that
-    #: obstacle: a bug of the guarantee, 0 for ICS-AVOID and TVDW (whose transitions are certified)
-    certified_collisions_without_violation: int = 0
+    #: contacts in a step whose decision was admissible with no violation by that obstacle: a bug of
+    #: the guarantee for ICS-AVOID and TVDW (whose admissible transitions are certified), 0 for them;
+    #: only informative for NLVO (its admissibility tests the straight line, not the actual path)
+    collisions_admissible_no_violation: int = 0
     trajectory: list | None = None     # [(t, x, y)] when recorded
     collision_times: list | None = None
 

@@ -175,6 +175,8 @@ def _rest_clearance(px, py, ts, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_fir
     """min over obstacles of (trace distance after ts) - R_i; a lower bound above the margin may replace it."""
     best = np.inf
     for i in range(R.shape[0]):
+        if R[i] == -np.inf:
+            continue              # the passive notion: nothing to clear at rest
         c = _trace_distance(i, px, py, ts, R[i] + margin, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
                             box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b) - R[i]
         if c < best:
@@ -198,6 +200,8 @@ def _rest_fails(px, py, ts, R, margin, hot, ray_t, ray_o, ray_v, ray_dir, seg_fi
             i = jj - 1
             if i == hot[0]:
                 continue
+        if R[i] == -np.inf:
+            continue              # the passive notion: nothing to clear at rest
         c = _trace_distance(i, px, py, ts, R[i] + margin, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
                             box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b) - R[i]
         if c <= margin:

@@ -264,6 +264,7 @@ class ICSChecker:
         if hint is not None:
             hint = self.maneuvers.validate(hint)
         self._in_range(s)
+        self._needs_rest(world)
         if self.compiled:
             v = self._check_compiled(s, world, hint, at=at)
             if v is not None:
@@ -312,6 +313,7 @@ class ICSChecker:
         at_period = V.integer("at_period", at_period, minimum=0, maximum=self._max_at)
         for c in range(states.shape[0]):
             self._in_range(self.robot.state(states[c], f"states[{c}]"))
+        self._needs_rest(world)
         C = states.shape[0]
         if self.compiled:   # one state at a time, with early exit, is faster compiled
             out = [self._check_compiled(st, world, None, at=at_period) for st in states]
@@ -345,8 +347,9 @@ class ICSChecker:
 
     def _compiled_world(self, world: WorldModel, periods: int, at: int = 0) -> tuple | None:
         """What the compiled engine needs of ``world`` with a grid of at least ``periods`` periods:
-        ``(B, w, R, has_ws, ws, trace data)`` (cached per model; ``w`` the speed bounds from model
-        time ``at dt`` on), or None when it cannot be packed."""
+        ``(B, w, R, rho, R_rest, has_ws, ws, trace data)`` (cached per model; ``w`` the speed bounds plus
+        growth rates from model time ``at dt`` on, ``rho`` the radii's growth on the grid, ``R_rest``
+        what the rest phase must clear), or None when it cannot be packed."""
         key = ("compiled", self.robot.dt, self.substeps, self.robot.radius, at, self.notion)
         got = world._cache.get(key)
         if got is not None and got[0] >= periods:       # the hot path: nothing to prepare
@@ -460,6 +463,8 @@ class ICSChecker:
         :meth:`latest_collision` ranks by (computed during the scan, no second pass)."""
         if not self.compiled:
             return None
+        self._needs_rest(world)
+        self._in_range(state)
         robot = self.robot
         v1 = state[2:][None, :] + controls * robot.dt
         sp1 = np.hypot(v1[:, 0], v1[:, 1])
@@ -472,6 +477,8 @@ class ICSChecker:
             if rest.any():
                 still[rest] = self._still(state, world)
         periods = self._periods(float(sp1[usable].max()))
+        if not (periods <= LIM.MAX_PERIODS and periods * robot.dt <= LIM.MAX_HORIZON):
+            self._in_range(np.array([state[0], state[1], *v1[usable][int(np.argmax(sp1[usable]))]]))
         cw = self._compiled_world(world, periods + 1)
         if cw is None:
             return None
@@ -500,6 +507,7 @@ class ICSChecker:
         s = self.robot.state(state)
         _check_world(world)
         self._in_range(s)
+        self._needs_rest(world)
         i = self.maneuvers.index(maneuver)
         plan = self.maneuvers.plan(self.robot, s)
         if not plan.admitted[i]:
@@ -683,8 +691,9 @@ class ICSChecker:
                       rho[:, at * m: at * m + G], self._rest_radii(world))
 
     def _rest_radii(self, world: WorldModel) -> np.ndarray:
-        """``r_A +`` each obstacle's largest radius from now on (the rest phase must clear it forever),
-        or ``-inf`` everywhere under the passive notion (a collision at rest is not the robot's)."""
+        """``r_A +`` each obstacle's largest radius from now on (the rest phase must clear it forever;
+        ``inf`` for an uncapped growing disk: no rest clears it), or ``-inf`` everywhere under the
+        passive notion (a collision at rest is not the robot's)."""
         key = ("rest radii", self.robot.radius, self.notion)
         got = world._cache.get(key)
         if got is None:
@@ -692,14 +701,20 @@ class ICSChecker:
                 got = np.full(len(world.obstacles), -np.inf)
             else:
                 got = self.robot.radius + np.array([o.rest_radius for o in world.obstacles], dtype=float)
-                if np.isinf(got).any():
-                    i = int(np.argmax(np.isinf(got)))
-                    raise InvalidInputError(f"world.obstacles[{i}].max_radius", None, "a cap on the radius of a "
-                                            "growing prediction under notion='ics': a disk that grows without bound "
-                                            "swallows every resting point, so no state could be certified (give "
-                                            "max_radius, or use notion='passive')")
             world._cache[key] = got
         return got
+
+    def _needs_rest(self, world: WorldModel) -> None:
+        """Under the ICS notion a check rests forever: refuse a model with an uncapped growing disk
+        (it would swallow every resting point, so "ICS" everywhere would say nothing)."""
+        if self.notion == "ics":
+            got = self._rest_radii(world)
+            if got.size and np.isinf(got).any():
+                i = int(np.argmax(np.isinf(got)))
+                raise InvalidInputError(f"world.obstacles[{i}].max_radius", None, "a cap on the radius of a "
+                                        "growing prediction under notion='ics': a disk that grows without bound "
+                                        "swallows every resting point, so no state could be certified (give "
+                                        "max_radius, or use notion='passive')")
 
     def _clearances(self, plan: ManeuverPlan, idx: np.ndarray, world: WorldModel, frame: _Frame,
                     rest: bool = True) -> np.ndarray:
@@ -763,7 +778,9 @@ class ICSChecker:
             return np.full(len(idx), np.inf)
         stops = plan.stops[idx]
         t_stop = frame.t0 + (plan.n_periods[idx] * self.robot.dt).astype(float)
-        R = frame.R_rest                                  # the largest radius ahead (-inf: passive)
+        if self.notion == "passive":                      # nothing to clear once at rest
+            return np.full(len(idx), np.inf)
+        R = frame.R_rest                                  # the largest radius ahead
         if frame.pack is not None:
             d = frame.pack.rest_distances(stops, t_stop, R + self.margin)
         else:
@@ -798,7 +815,7 @@ def _growths(world: WorldModel) -> np.ndarray:
     """Each obstacle's growth rate ``g_i`` [m/s] (0 for a certain prediction), cached per model."""
     got = world._cache.get("growth")
     if got is None:
-        got = np.array([float(getattr(o, "growth", 0.0)) for o in world.obstacles], dtype=float)
+        got = np.array([float(o.growth) for o in world.obstacles], dtype=float)
         world._cache["growth"] = got
     return got
 
@@ -828,9 +845,10 @@ def _speeds_from(world: WorldModel, t0: float) -> np.ndarray:
 
 
 def stationary_clearance(robot: PointMass, point: NDArray[np.float64], world: WorldModel, T: float) -> float:
-    """Exact clearance of a robot resting at ``point`` during ``[0, T]``: each obstacle's path over the
-    window is a polyline (between its breakpoints), so point-segment distances are exact; ``-inf`` if a
-    prediction gives no breakpoints (the caller keeps its Lipschitz bound)."""
+    """Clearance of a robot resting at ``point`` during ``[0, T]``: each obstacle's path over the window
+    is a polyline (between its breakpoints), so point-segment distances are exact; a growing disk is
+    taken at its radius at ``T`` (its largest on the window: exact without growth, a lower bound with
+    it); ``-inf`` if a prediction gives no breakpoints (the caller keeps its Lipschitz bound)."""
     best = np.inf
     for o in world.obstacles:
         bps = o.breakpoints(0.0, T)
@@ -839,7 +857,7 @@ def stationary_clearance(robot: PointMass, point: NDArray[np.float64], world: Wo
         ts = np.concatenate([[0.0], bps, [T]])
         b = o.positions(ts)
         a0, b0 = b[:-1], b[1:]
-        grown = o.radius_at(T) if hasattr(o, "radius_at") else o.radius   # the largest radius on the window
+        grown = o.radius_at(T)             # the largest radius on the window (growth is monotone)
         ab = b0 - a0
         ap = point[None, :] - a0
         den = np.einsum("ki,ki->k", ab, ab)

@@ -52,6 +52,7 @@ class TVDW(Scheme):
         robot, checker = self.robot, self.checker
         if checker.compiled:
             from ._kernels import tvdw_scan
+            checker._in_range(s)          # the valid range, as every check of the library
             adt = robot.a_max * robot.dt
             periods = 1 + int(np.ceil((float(np.hypot(s[2], s[3])) + adt) / adt)) + 2
             cw = checker._compiled_world(world, periods)

@@ -220,12 +220,12 @@ def test_model_violations_and_the_bug_detector():
         for t_f in (1.0, math.inf):
             res = simulate(scheme, sc, t_f, duration=20.0)
             assert res.model_violations == 0
-            assert res.certified_collisions_without_violation == 0
+            assert res.collisions_admissible_no_violation == 0
     liar = simulate(Constant(CFG.robot(), [3.0, 0.0]), _custom([], [97.0, 50.0, 0.0, 0.0], duration=3.0), math.inf)
-    assert liar.certified_collisions_without_violation == 1          # the wall, "admissibly"
+    assert liar.collisions_admissible_no_violation == 1          # the wall, "admissibly"
     still = S.PeriodicPrediction([[52.0, 50.0], [52.5, 50.0]], 0.0, 1.0)
     liar = simulate(Constant(CFG.robot(), [3.0, 0.0]), _custom([still], [48.0, 50.0, 0.0, 0.0], duration=2.0), math.inf)
-    assert liar.obstacle_collisions == 1 and liar.certified_collisions_without_violation == 1
+    assert liar.obstacle_collisions == 1 and liar.collisions_admissible_no_violation == 1
 
 
 def test_period_violations_is_exact():

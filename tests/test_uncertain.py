@@ -294,3 +294,25 @@ def test_closed_loop_under_contained_models_never_collides(robot, truth, notion,
             assert not hits.any() and not wall
         s = robot.step(s, u)
         truth = truth.shifted(robot.dt)
+
+
+def test_schemes_that_do_not_rest_take_uncapped_growth():
+    """TVDW looks only up to its braking stop and the transition/plan bounds have no rest phase: an
+    uncapped growing disk is fine for them (only a check that rests forever must refuse it)."""
+    from schemes import TVDW
+    world = S.WorldModel([S.LinearPrediction([4.0, 0.0], [-0.5, 0.0], 0.3, growth=0.5)])
+    d = TVDW(ROBOT).decide([0.0, 0.0, 0.5, 0.0], [8.0, 0.0], world)
+    assert d.control.shape == (2,)
+    assert S.ICSChecker(ROBOT).transition_clearance([0, 0, 0.5, 0], [0, 0], world) > 0
+
+
+def test_the_compiled_decisions_refuse_states_outside_the_valid_range_as_check_does():
+    from schemes import TVDW, ICSAvoid
+    slow = S.PointMass(0.5, a_max=0.01, dt=0.01, v_max=5.0)          # braking from 1 m/s: 10,000 periods
+    world = S.WorldModel([S.LinearPrediction([50.0, 0.0], [0.0, 0.0], 0.5)])
+    for call in (lambda: S.ICSChecker(slow).check([0, 0, 1, 0], world),
+                 lambda: ICSAvoid(slow).decide([0, 0, 1, 0], [10, 0], world),
+                 lambda: ICSAvoid(slow, compiled=False).decide([0, 0, 1, 0], [10, 0], world),
+                 lambda: TVDW(slow).decide([0, 0, 1, 0], [10, 0], world)):
+        with pytest.raises(S.InvalidInputError, match="state"):
+            call()
