@@ -310,7 +310,8 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
     ``M - (L' + w) h / 2 - R``. When that exceeds the margin (plus 1e-9 against rounding) it stands
     for those bounds (a lower bound of them: a reported clearance may be lower than ``c(e)``, never
     higher); otherwise the ``m`` interval bounds of T1 are computed. Verdicts and failure times are
-    those of the interval bounds, checked in time order, walls after each period's samples.
+    those of the interval bounds, checked in time order, each period's walls first (a wall failure
+    dates from the period's start, as the vectorised ``failure_times`` has it).
 
     Returns ``(status, clr, fail_t, x, y, vx, vy, periods)``: status 0 = passed (``clr > margin``;
     ``x, y, vx, vy`` the end state after ``periods``), 1 = a bound ``<= margin`` (``fail_t`` the start of
@@ -333,6 +334,30 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
         if g + m >= G:
             return 2, clr, 0.0, px, py, vx, vy, period   # grid too short
         npx, npy, nvx, nvy = period_end(px, py, vx, vy, ux, uy, dt, last)
+        # walls first: the extremes of the path so far (end points and each parabola's vertex); a wall
+        # failure dates from the period's start, before any obstacle failure inside the period
+        if has_ws:
+            xlo = min(xlo, npx)
+            xhi = max(xhi, npx)
+            ylo = min(ylo, npy)
+            yhi = max(yhi, npy)
+            if ux != 0.0:
+                tv = -vx / ux
+                if 0.0 < tv < dt:
+                    x = px + vx * tv + 0.5 * ux * tv * tv
+                    xlo = min(xlo, x)
+                    xhi = max(xhi, x)
+            if uy != 0.0:
+                tv = -vy / uy
+                if 0.0 < tv < dt:
+                    y = py + vy * tv + 0.5 * uy * tv * tv
+                    ylo = min(ylo, y)
+                    yhi = max(yhi, y)
+            wc = min(xlo - rad - ws[0], ylo - rad - ws[1], ws[2] - xhi - rad, ws[3] - yhi - rad)
+            if wc < clr:
+                clr = wc
+            if clr <= margin:
+                return 1, clr, period * dt, px, py, vx, vy, period
         sp_end = norm(nvx, nvy)
         Lp = max(sp_prev, sp_end)
         col_end = g0 + g + m
@@ -387,29 +412,6 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
             work[0, i] = work[1, i]
         g += m
         sp_prev = sp_end
-        # walls: extremes of the path so far (end points and each parabola's vertex)
-        if has_ws:
-            xlo = min(xlo, npx)
-            xhi = max(xhi, npx)
-            ylo = min(ylo, npy)
-            yhi = max(yhi, npy)
-            if ux != 0.0:
-                tv = -vx / ux
-                if 0.0 < tv < dt:
-                    x = px + vx * tv + 0.5 * ux * tv * tv
-                    xlo = min(xlo, x)
-                    xhi = max(xhi, x)
-            if uy != 0.0:
-                tv = -vy / uy
-                if 0.0 < tv < dt:
-                    y = py + vy * tv + 0.5 * uy * tv * tv
-                    ylo = min(ylo, y)
-                    yhi = max(yhi, y)
-            wc = min(xlo - rad - ws[0], ylo - rad - ws[1], ws[2] - xhi - rad, ws[3] - yhi - rad)
-            if wc < clr:
-                clr = wc
-            if clr <= margin:
-                return 1, clr, period * dt, px, py, vx, vy, period
         px, py, vx, vy = npx, npy, nvx, nvy
         period += 1
     if has_ws and period == 0:

@@ -210,3 +210,16 @@ def test_scheme_bad_input():
         schemes.ICSAvoid(ROBOT).decide([0, 0, 0, 0], [math.nan, 0], S.WorldModel([]))
     with pytest.raises(S.InvalidInputError, match="world"):
         schemes.TVDW(ROBOT).decide([0, 0, 0, 0], [1, 0], None)
+
+
+def test_fallback_ranking_is_the_same_compiled_when_walls_fail_from_the_start():
+    """Found by a random run: a robot starting outside the workspace (x < r_A) with nothing
+    admissible; the compiled scan dated a candidate's failure by an obstacle interval later in the
+    period instead of the walls failing at its start, so its fallback differed from the vectorised
+    one. Walls are now checked first in each period (a wall failure dates from the period's start)."""
+    robot = S.PointMass(0.71875, 1.0, 0.25, 1.0)
+    world = S.WorldModel([S.LinearPrediction((0.0, 0.0), (0.0, 0.0), 2.0)], S.Workspace(0, 0, 20, 20))
+    s, goal, fam = np.array([0.0, 2.75, 0.0, 0.0]), np.array([0.0, 0.0]), S.BrakingManeuvers(4, 1)
+    fast = schemes.ICSAvoid(robot, fam).decide(s, goal, world)
+    plain = schemes.ICSAvoid(robot, fam, compiled=False).decide(s, goal, world)
+    assert not fast.admissible and np.array_equal(fast.control, plain.control)
