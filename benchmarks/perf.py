@@ -35,7 +35,7 @@ from .scenario import BenchmarkConfig, make_scenario, world_model
 
 
 def _states_near(world: S.WorldModel, n: int, rng, v_max: float) -> list[np.ndarray]:
-    out = []
+    out: list[np.ndarray] = []
     while len(out) < n:
         o = world.obstacles[rng.integers(len(world.obstacles))]
         p = o.position(0.0) + rng.normal(0.0, 3.0, 2)
@@ -81,7 +81,7 @@ def ics_check_figures(config: BenchmarkConfig, world: S.WorldModel, states, ref_
 
 def scaling_figures(seed: int, steps: int) -> dict:
     """ICS-AVOID decision time vs the number of obstacles (t_F = 5 s) and vs t_F (23 obstacles)."""
-    out = {"obstacles": {}, "t_f": {}}
+    out: dict[str, dict] = {"obstacles": {}, "t_f": {}}
     for n in (5, 23, 50, 100, 200):
         cfg = BenchmarkConfig(obstacles=n)
         out["obstacles"][n] = decision_figures(cfg, seed, 5.0, steps, ("ICS-AVOID",))["ICS-AVOID"]
@@ -128,7 +128,9 @@ def filter_figures(config: BenchmarkConfig, seed: int, t_f: float, steps: int) -
     driver = make_scheme("ICS-AVOID", config, t_f)
     filt = S.SafetyFilter(S.ICSChecker(robot))
     s, gi = sc.start.copy(), 0
-    kept, corrected, in_ics = [], [], 0
+    kept: list[float] = []
+    corrected: list[float] = []
+    in_ics = 0
     filt.filter(s, np.zeros(2), world_model(sc.truth(0.0), t_f))     # build the convex program once
     filt._program()
     for k in range(steps):
@@ -204,11 +206,12 @@ def main(argv=None) -> int:
     # (1) 23 linear obstacles in 100 m x 100 m, states near them
     lin = S.WorldModel([S.LinearPrediction(rng.uniform(5, 95, 2), rng.uniform(1, 10) * (lambda a: np.array([np.cos(a), np.sin(a)]))(rng.uniform(0, 2 * np.pi)), 1.0)
                         for _ in range(23)], cfg.workspace())
-    res = {"linear_23": ics_check_figures(cfg, lin, _states_near(lin, a.states, rng, robot.v_max), a.reference_states, 3)}
+    vmax = float(robot.v_max or 5.0)         # the benchmark robot is capped
+    res = {"linear_23": ics_check_figures(cfg, lin, _states_near(lin, a.states, rng, vmax), a.reference_states, 3)}
     # (2) the benchmark's t_F = 5 s world model
     sc = make_scenario(cfg, a.seed)
     bw = world_model(sc.truth(30.0), 5.0)
-    res["benchmark_tf5"] = ics_check_figures(cfg, bw, _states_near(bw, a.states, rng, robot.v_max), a.reference_states)
+    res["benchmark_tf5"] = ics_check_figures(cfg, bw, _states_near(bw, a.states, rng, vmax), a.reference_states)
     res["decisions_tf5"] = decision_figures(cfg, a.seed, 5.0, a.steps, ("TVDW", "NLVO", "ICS-AVOID"))
     res["filter_tf5"] = filter_figures(cfg, a.seed, 5.0, a.steps // 2)
     if a.scaling_steps > 0:

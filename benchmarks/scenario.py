@@ -156,7 +156,7 @@ def world_model(truth: WorldModel, t_f: float) -> WorldModel:
     out = []
     for o in truth.obstacles:
         assert type(o) is PeriodicPrediction
-        times, pos, tail, seg_w = _known_window(o._closed, o._cum, o.length, o.phase, o.speed, float(t_f))
+        times, pos, tail, seg_w = _known_window(o._closed, o._cum, o.length, o.phase, o.speed, float(t_f))  # type: ignore[attr-defined]  # set in __init__
         if seg_w > 0.0:   # always, unless the path repeats a vertex
             w = max(math.hypot(tail[0], tail[1]), seg_w)   # as SampledPrediction computes it
             out.append(SampledPrediction._trusted(times, pos, o.radius, tail, w))

@@ -226,6 +226,7 @@ def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | N
         c1 = truth1.centres(np.zeros(1))[:, 0]
         in_contact = np.hypot(c1[:, 0] - s1[0], c1[:, 1] - s1[1]) < robot.radius + radii
         ws = truth1.workspace
+        assert ws is not None                  # the paper's workspace is closed
         r = robot.radius
         wall_contact = bool(min(s1[0] - r - ws.xmin, s1[1] - r - ws.ymin, ws.xmax - s1[0] - r, ws.ymax - s1[1] - r) < 0)
         # path length: |v0 + u tau| integrated (Simpson, 8 panels: exact enough for a report)
@@ -233,7 +234,7 @@ def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | N
         sp = np.hypot(*(s[2:][None] + u[None] * tau[:, None]).T)
         dist += float(dt / 24 * (sp[0] + 4 * sp[1:-1:2].sum() + 2 * sp[2:-1:2].sum() + sp[-1]))
         s, truth = s1, truth1
-        if record:
+        if traj is not None:
             traj.append((round(t + dt, 6), float(s[0]), float(s[1])))
         if float(np.hypot(*(s[:2] - goal))) <= c.goal_tolerance:
             goal_i += 1

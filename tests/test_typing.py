@@ -1,4 +1,4 @@
-"""The public API is typed and documented: mypy passes on the three packages (with the
+"""The public API is typed and documented: mypy passes on the four packages (with the
 ``[tool.mypy]`` configuration of pyproject.toml), and every public name - each package's
 ``__all__`` and every public method and property of the classes there - has a docstring."""
 
@@ -16,11 +16,12 @@ PACKAGES = (safety, schemes, proofs)
 OURS = {p.__name__ for p in PACKAGES}
 
 
-def test_mypy_passes_on_the_three_packages(tmp_path):
+def test_mypy_passes_on_the_four_packages(tmp_path):
     pytest.importorskip("mypy")
     from mypy import api
+    import benchmarks
 
-    paths = [str(Path(p.__file__).resolve().parent) for p in PACKAGES]
+    paths = [str(Path(p.__file__).resolve().parent) for p in PACKAGES + (benchmarks,)]
     out, err, status = api.run(["--config-file", str(ROOT / "pyproject.toml"),
                                 "--cache-dir", str(tmp_path / "mypy_cache"), *paths])
     assert status == 0, out + err
