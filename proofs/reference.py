@@ -118,9 +118,9 @@ class RawObstacle:
         if self.kind != "sampled" or t0 <= 0.0:
             return self.w
         w = math.hypot(self.v[0], self.v[1])
-        for i in range(len(self.t) - 1):
+        for i, sp in enumerate(self.seg_speed):
             if self.t[i + 1] > t0:
-                w = max(w, _dist(*self.q[i], *self.q[i + 1]) / (self.t[i + 1] - self.t[i]))
+                w = max(w, sp)
         return w
 
     def radius_at(self, t: float) -> float:
@@ -362,7 +362,7 @@ class ReferenceChecker:
         path, ok = self.maneuver_path(state, maneuver)
         if not ok:
             return -INF
-        if self.notion == "ics" and any(RawObstacle(o).rest_radius() == INF for o in world.obstacles):
+        if self.notion == "ics" and any(o.growth > 0.0 and o.max_radius is None for o in world.obstacles):
             raise InvalidInputError("world.obstacles[i].max_radius", None, "a cap on a growing radius under "
                                     "notion='ics' (nothing resting forever can clear an unbounded disk)")
         return path_clearance(self.robot, path, world, self.substeps, rest=self.notion == "ics", t0=float(t0))
@@ -383,8 +383,8 @@ class ReferenceChecker:
                 return INF                 # the robot does not move: nothing during it is the robot's
             r = float(self.robot.radius)
             T = float(self.robot.dt)
-            still = min([RawObstacle(o).window_distance(s[0], s[1], T) - r - RawObstacle(o).radius_at(T)
-                         for o in world.obstacles] + [INF])
+            raw = [RawObstacle(o) for o in world.obstacles]
+            still = min([ob.window_distance(s[0], s[1], T) - r - ob.radius_at(T) for ob in raw] + [INF])
             ws = world.workspace
             if ws is not None:
                 still = min(still, s[0] - r - ws.xmin, s[1] - r - ws.ymin, ws.xmax - s[0] - r, ws.ymax - s[1] - r)

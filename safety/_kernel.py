@@ -256,6 +256,19 @@ def period_end(px, py, vx, vy, ux, uy, dt, last):
 
 
 @njit(cache=True, fastmath=False, inline="always")
+def _vertex_extremes(p, v, u, dt, lo, hi):
+    """``(lo, hi)`` widened by the vertex of one axis's parabola ``p + v t + u t^2 / 2`` when it lies
+    inside the period (``0 < -v/u < dt``): with the end points, the axis's exact extremes (T3)."""
+    if u != 0.0:
+        tv = -v / u
+        if 0.0 < tv < dt:
+            x = p + v * tv + 0.5 * u * tv * tv
+            lo = min(lo, x)
+            hi = max(hi, x)
+    return lo, hi
+
+
+@njit(cache=True, fastmath=False, inline="always")
 def _sample(px, py, vx, vy, ux, uy, tau):
     """Position and speed ``tau`` into a period: ``p + v tau + u tau^2 / 2``, ``|v + u tau|``."""
     return (px + vx * tau + 0.5 * ux * (tau * tau), py + vy * tau + 0.5 * uy * (tau * tau),
@@ -341,18 +354,8 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
             xhi = max(xhi, npx)
             ylo = min(ylo, npy)
             yhi = max(yhi, npy)
-            if ux != 0.0:
-                tv = -vx / ux
-                if 0.0 < tv < dt:
-                    x = px + vx * tv + 0.5 * ux * tv * tv
-                    xlo = min(xlo, x)
-                    xhi = max(xhi, x)
-            if uy != 0.0:
-                tv = -vy / uy
-                if 0.0 < tv < dt:
-                    y = py + vy * tv + 0.5 * uy * tv * tv
-                    ylo = min(ylo, y)
-                    yhi = max(yhi, y)
+            xlo, xhi = _vertex_extremes(px, vx, ux, dt, xlo, xhi)
+            ylo, yhi = _vertex_extremes(py, vy, uy, dt, ylo, yhi)
             wc = min(xlo - rad - ws[0], ylo - rad - ws[1], ws[2] - xhi - rad, ws[3] - yhi - rad)
             if wc < clr:
                 clr = wc

@@ -83,7 +83,7 @@ class PointMass:
         finite real numbers, the position within ``MAX_COORDINATE`` and the speed within ``MAX_SPEED``
         (:mod:`safety.limits`). Raises :class:`InvalidInputError` naming ``field`` otherwise."""
         s = V.array(field, state, (4,))
-        x, y, vx, vy = (float(c) for c in s)
+        x, y, vx, vy = s.tolist()
         if not (abs(x) <= LIM.MAX_COORDINATE and abs(y) <= LIM.MAX_COORDINATE):
             raise InvalidInputError(field, s.tolist(), f"a position with |x|, |y| <= {LIM.MAX_COORDINATE:g} m "
                                     "(the valid range, docs/choices.md \"Limits\")")

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import benchmarks.__main__ as cli
+from tests.test_cli import _error_line          # the same argparse-error reader
 import benchmarks.plots as plots
 import benchmarks.runner as runner
 from benchmarks import crowd as C
@@ -45,13 +46,6 @@ def crowd_args(out: Path, *extra: str, duration: str = "2") -> list[str]:
     return ["--scenario", "crowd", "--runs", "1", "--duration", duration, "--workers", "1", "--out", str(out), *extra]
 
 
-def _error_line(err: str) -> str:
-    """The argparse error line of ``err``: usage, then one ``prog: error: ...`` line, no traceback."""
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert lines[-1].startswith("python -m benchmarks: error: ")
-    assert sum("error" in line for line in lines) == 1
-    return lines[-1]
 
 
 def check_outputs(out: Path, scenes: list[str], variants: list[str]) -> list[dict]:
