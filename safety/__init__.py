@@ -21,12 +21,17 @@ from .checker import DEFAULT_MARGIN, DEFAULT_SUBSTEPS, ICSChecker, Verdict
 from .errors import InvalidInputError, SafetyError
 from .filter import FilterResult, SafetyFilter
 from .maneuvers import BrakingManeuvers, ManeuverPlan
+from .bicycle import Bicycle, car_footprint
+from .model import HeadingModel, model_name, robot_from_dict
 from .robot import PointMass
+from .turning import TurningBrakes
+from .unicycle import Unicycle
 from .world import (LinearPrediction, PeriodicPrediction, Prediction, SampledPrediction, WorldModel, Workspace,
                     prediction_from_dict)
 
 __all__ = [
-    "__version__", "limits", "PointMass", "Workspace", "Prediction", "LinearPrediction", "SampledPrediction", "PeriodicPrediction",
+    "__version__", "limits", "PointMass", "Unicycle", "Bicycle", "car_footprint", "HeadingModel", "TurningBrakes",
+    "robot_from_dict", "model_name", "Workspace", "Prediction", "LinearPrediction", "SampledPrediction", "PeriodicPrediction",
     "WorldModel", "prediction_from_dict", "BrakingManeuvers", "ManeuverPlan", "ICSChecker", "Verdict",
     "DEFAULT_MARGIN", "DEFAULT_SUBSTEPS", "certify", "Certificate", "Refusal", "SafetyFilter", "FilterResult", "SafetyError", "InvalidInputError",
 ]

@@ -39,7 +39,10 @@ from . import _validate as V
 from . import limits as LIM
 from .errors import InvalidInputError
 from .maneuvers import BrakingManeuvers, ManeuverPlan
+from . import _bodies
+from .model import HeadingModel
 from .robot import PointMass
+from .turning import TurningBrakes
 from .world import SampledPrediction, WorldModel
 
 __all__ = ["ICSChecker", "Verdict", "DEFAULT_MARGIN", "DEFAULT_SUBSTEPS"]
@@ -217,14 +220,21 @@ class ICSChecker:
 
     NOTIONS = ("ics", "passive")
 
-    def __init__(self, robot: PointMass, maneuvers: BrakingManeuvers | None = None, *,
+    def __init__(self, robot: "PointMass | HeadingModel", maneuvers: "BrakingManeuvers | TurningBrakes | None" = None, *,
                  substeps: int = DEFAULT_SUBSTEPS, margin: float = DEFAULT_MARGIN, chunk: int = 16,
                  compiled: bool = True, notion: str = "ics"):
-        if not isinstance(robot, PointMass):
-            raise InvalidInputError("robot", robot, "a PointMass")
-        maneuvers = BrakingManeuvers() if maneuvers is None else maneuvers
-        if not isinstance(maneuvers, BrakingManeuvers):
-            raise InvalidInputError("maneuvers", maneuvers, "a BrakingManeuvers")
+        if isinstance(robot, PointMass):
+            maneuvers = BrakingManeuvers() if maneuvers is None else maneuvers
+            if not isinstance(maneuvers, BrakingManeuvers):
+                raise InvalidInputError("maneuvers", maneuvers, "a BrakingManeuvers (the point mass's family)")
+        elif isinstance(robot, HeadingModel):
+            maneuvers = TurningBrakes() if maneuvers is None else maneuvers
+            if not isinstance(maneuvers, TurningBrakes):
+                raise InvalidInputError("maneuvers", maneuvers, f"a TurningBrakes (the {robot.kind}'s family)")
+        else:
+            raise InvalidInputError("robot", robot, "a PointMass, Unicycle or Bicycle")
+        #: True for a heading model (unicycle, car): the sampled engine of :mod:`safety._bodies`
+        self.body = isinstance(robot, HeadingModel)
         self.robot = robot
         self.maneuvers = maneuvers
         self.substeps = V.integer("substeps", substeps, minimum=1, maximum=LIM.MAX_SUBSTEPS)
@@ -240,7 +250,8 @@ class ICSChecker:
         self._orders: dict = {}
         #: where each maneuver last failed (obstacle, interval), read and written by the compiled
         #: engine as a probe hint; any content is sound (a probe only reports genuine failures)
-        self._mem = np.full((maneuvers.directions * (maneuvers.swerve_steps + 1), 2), -1, dtype=np.int64)
+        self._mem = np.full((len(maneuvers.maneuvers) if self.body else
+                             maneuvers.directions * (maneuvers.swerve_steps + 1), 2), -1, dtype=np.int64)  # type: ignore[union-attr]
 
     # -- public ----------------------------------------------------------
     def check(self, state: ArrayLike, world: WorldModel, hint: tuple[int, int] | None = None, *,
@@ -265,6 +276,8 @@ class ICSChecker:
             hint = self.maneuvers.validate(hint)
         self._in_range(s)
         self._needs_rest(world)
+        if self.body:
+            return self._check_body(s, world, hint, at)
         if self.compiled:
             v = self._check_compiled(s, world, hint, at=at)
             if v is not None:
@@ -315,6 +328,8 @@ class ICSChecker:
             self._in_range(self.robot.state(states[c], f"states[{c}]"))
         self._needs_rest(world)
         C = states.shape[0]
+        if self.body:
+            return [self._check_body(st, world, None, at_period) for st in states]
         if self.compiled:   # one state at a time, with early exit, is faster compiled
             out = [self._check_compiled(st, world, None, at=at_period) for st in states]
             if all(v is not None for v in out):
@@ -391,6 +406,13 @@ class ICSChecker:
         """Refuse a state whose maneuvers leave the valid range (:mod:`safety.limits`): more than
         ``MAX_PERIODS`` periods or ``MAX_HORIZON`` seconds, or (uncapped) faster than ``MAX_SPEED``."""
         robot, fam = self.robot, self.maneuvers
+        if self.body:
+            P = self._periods(float(s[3]))
+            if not (P <= LIM.MAX_PERIODS and P * robot.dt <= LIM.MAX_HORIZON):
+                raise InvalidInputError("state", s.tolist(), f"a state whose maneuvers take at most {LIM.MAX_PERIODS} "
+                                        f"periods and {LIM.MAX_HORIZON:g} s (they may take {P} periods of {robot.dt:g} "
+                                        "s: v / (a_max dt) too large; the valid range, docs/choices.md \"Limits\")")
+            return
         speed = math.hypot(float(s[2]), float(s[3]))
         top = speed + fam.swerve_steps * robot.a_max * robot.dt
         if robot.v_max is None and not top <= LIM.MAX_SPEED:
@@ -406,6 +428,8 @@ class ICSChecker:
         """Periods any maneuver of E(s) may need from a state of ``speed``: k swerves, then the
         brake from at most ``speed + k a dt`` (+2 for rounding)."""
         fam, a, dt = self.maneuvers, self.robot.a_max, self.robot.dt
+        if self.body:       # k cruise periods at constant speed, then the brake
+            return fam.cruise_steps + math.ceil(speed / (a * dt)) + 2  # type: ignore[union-attr]
         return fam.swerve_steps + math.ceil((speed + a * dt * fam.swerve_steps) / (a * dt)) + 2
 
     def _order(self, hint) -> np.ndarray:
@@ -461,7 +485,7 @@ class ICSChecker:
 
         ``scores``: NaN where wanted; when none is admissible those entries hold the value
         :meth:`latest_collision` ranks by (computed during the scan, no second pass)."""
-        if not self.compiled:
+        if not self.compiled or self.body:
             return None
         self._needs_rest(world)
         self._in_range(state)
@@ -513,6 +537,8 @@ class ICSChecker:
         if not plan.admitted[i]:
             return float("-inf")
         frame = self._frame(world, int(plan.n_periods[i]))
+        if self.body:
+            return float(_bodies.clearances(self, plan, np.array([i]), world, frame)[0])
         return float(self._clearances(plan, np.array([i]), world, frame)[0])
 
     def transition_clearance(self, state: ArrayLike, control: ArrayLike, world: WorldModel) -> float:
@@ -523,7 +549,8 @@ class ICSChecker:
         u = self.robot.control(control)
         _check_world(world)
         if not self.robot.control_ok(u):
-            raise InvalidInputError("control", u.tolist(), f"an acceleration with |u| <= a_max = {self.robot.a_max}")
+            raise InvalidInputError("control", u.tolist(), "a control within the robot's bounds (a_max"
+                                    + ("" if not self.body else ", and c_max for the second control") + ")")
         return float(self.transitions_clearance(s, u[None, :], world)[0])
 
     def transitions_clearance(self, state: NDArray[np.float64], controls: NDArray[np.float64],
@@ -532,6 +559,8 @@ class ICSChecker:
         validation)."""
         from .robot import zoh_step
         C = controls.shape[0]
+        if self.body:
+            return self._body_transitions(state, controls, world)
         p0 = np.tile(state[:2], (C, 1))
         v0 = np.tile(state[2:], (C, 1))
         p1, v1 = zoh_step(p0, v0, controls, self.robot.dt)
@@ -562,6 +591,8 @@ class ICSChecker:
         _check_world(world)
         n = plan.n_periods.shape[0]
         frame = self._frame(world, int(plan.n_periods.max()) if n else 0)
+        if self.body:
+            return _bodies.clearances(self, plan, np.arange(n), world, frame, rest_phase=rest)
         return self._clearances(plan, np.arange(n), world, frame, rest=rest)
 
     def failure_times(self, plan: ManeuverPlan, world: WorldModel, rest: bool = True,
@@ -573,6 +604,9 @@ class ICSChecker:
         not a hot path. Raises :class:`InvalidInputError` if ``world`` is not a WorldModel."""
         _check_world(world)
         M = plan.n_periods.shape[0]
+        if self.body:
+            return _bodies.failure_times(self, plan, world, self._frame(world, int(plan.n_periods.max()) if M else 0),
+                                         rest_phase=rest)
         out = np.full(M, np.inf)
         m, dt = self.substeps, self.robot.dt
         h = dt / m
@@ -629,6 +663,8 @@ class ICSChecker:
         (docs/contract.md §7); no validation."""
         from .maneuvers import integrate
         robot, fam = self.robot, self.maneuvers
+        if self.body:
+            return self._body_latest(state, controls, world)
         if scores is not None and not np.isnan(scores).any():
             clr = self.transitions_clearance(state, controls, world)
             return int(np.lexsort((np.arange(controls.shape[0]), -clr, -scores))[0])
@@ -658,6 +694,78 @@ class ICSChecker:
         """``Kernel(s)``: first controls [m/s^2] of all maneuvers in E(s), shape (n, 2) (docs/contract.md §6;
         :meth:`BrakingManeuvers.kernel`). Raises :class:`InvalidInputError` for a bad state."""
         return self.maneuvers.kernel(self.robot, state)
+
+    # -- the engine of the heading models (unicycle, car): safety/_bodies.py ------------------
+    def _check_body(self, s: np.ndarray, world: WorldModel, hint, at: int) -> Verdict:
+        """:meth:`check` for a heading model: every maneuver integrated by the model's step, the rest
+        phase first for all, then the moving phase chunk by chunk (hint first), early exit."""
+        fam = self.maneuvers
+        plan = fam.plan(self.robot, s)
+        order = list(range(len(fam.maneuvers)))
+        if hint is not None:
+            h = fam.index(hint)
+            order.remove(h)
+            order.insert(0, h)
+        frame = self._frame(world, int(plan.n_periods.max()), at)
+        idx_all = np.array(order, dtype=int)
+        eps = np.array([(int(plan.n_periods[i]) + 1) * self.robot.error_per_period(float(plan.starts[:, i, 3].max()))  # type: ignore[union-attr]
+                        for i in idx_all]) if self.robot.error_per_period(1.0) else np.zeros(len(idx_all))  # type: ignore[union-attr]
+        rest = _bodies.rest(self, plan, idx_all, _bodies.stops(self, plan, idx_all), world, frame) - eps
+        keep = rest > self.margin
+        survivors, rest_of = idx_all[keep], rest[keep]
+        done = 0
+        sizes = [1, self.chunk]
+        while done < len(survivors):
+            size = sizes.pop(0) if sizes else len(survivors)
+            idx = survivors[done: done + size]
+            clr = np.minimum(_bodies.clearances(self, plan, idx, world, frame, rest_phase=False), rest_of[done: done + size])
+            done += len(idx)
+            best = int(np.argmax(clr))
+            if clr[best] > self.margin:
+                return Verdict(False, (int(plan.ids[idx[best], 0]), int(plan.ids[idx[best], 1])), float(clr[best]), done)
+        return Verdict(True, None, float("-inf"), len(order))
+
+    def _body_transitions(self, state: np.ndarray, controls: np.ndarray, world: WorldModel) -> np.ndarray:
+        """Transition clearances of a heading model: one period of each control (the moving-phase
+        bound); a robot at rest that stays at rest (``v = 0``, ``a <= 0``: no disk moves) gets at
+        least the exact window clearance of each disk."""
+        C = controls.shape[0]
+        robot = self.robot
+        st = np.broadcast_to(np.asarray(state, float), (C, 4))
+        nxt = robot.step_rows(np.ascontiguousarray(st), controls)  # type: ignore[union-attr]
+        plan = ManeuverPlan(ids=np.zeros((C, 2), int), starts=np.stack([st, nxt]), controls=controls[None],
+                            n_periods=np.ones(C, int), admitted=np.ones(C, bool), stops=nxt[:, :2])
+        frame = self._frame(world, 1)
+        clr = _bodies.clearances(self, plan, np.arange(C), world, frame, rest_phase=False)
+        still = (float(state[3]) == 0.0) & (controls[:, 0] <= 0.0)
+        if still.any():
+            if self.notion == "passive":
+                ex = np.inf
+            else:
+                fp = robot.footprint(np.array([state[0]]), np.array([state[1]]), np.array([state[2]]))[0]  # type: ignore[union-attr]
+                ex = min(stationary_clearance(robot, p, world, robot.dt) for p in fp)
+            clr = np.where(still, np.maximum(clr, ex), clr)
+        return clr
+
+    def _body_latest(self, state: np.ndarray, controls: np.ndarray, world: WorldModel) -> int:
+        """:meth:`latest_collision` for a heading model (same ranking)."""
+        from .turning import plan_rows
+        robot, fam = self.robot, self.maneuvers
+        C = controls.shape[0]
+        st = np.broadcast_to(np.asarray(state, float), (C, 4))
+        nxt = robot.step_rows(np.ascontiguousarray(st), controls)  # type: ignore[union-attr]
+        one = ManeuverPlan(ids=np.zeros((C, 2), int), starts=np.stack([st, nxt]), controls=controls[None],
+                           n_periods=np.ones(C, int), admitted=np.ones(C, bool), stops=nxt[:, :2])
+        t_tr = self.failure_times(one, world, rest=False)
+        ids = np.array(fam.maneuvers, dtype=int)
+        K = len(ids)
+        rates = fam.rates(robot)[ids[:, 0]]  # type: ignore[union-attr, arg-type]
+        rows = plan_rows(robot, np.repeat(nxt, K, axis=0), np.tile(rates, C), np.tile(ids[:, 1], C))  # type: ignore[arg-type]
+        frame = self._frame(world, int(rows.n_periods.max()) + 1, 1)
+        late = _bodies.failure_times(self, rows, world, frame).reshape(C, K).max(axis=1)
+        score = np.where(np.isinf(t_tr), robot.dt + late, t_tr)
+        clr = self.transitions_clearance(state, controls, world)
+        return int(np.lexsort((np.arange(C), -clr, -score))[0])
 
     # -- engine -----------------------------------------------------------
     def _frame(self, world: WorldModel, periods: int, at: int = 0) -> _Frame:

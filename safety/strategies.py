@@ -32,10 +32,13 @@ except ModuleNotFoundError as _e:   # pragma: no cover - depends on the environm
 from . import _validate as V
 from .checker import ICSChecker
 from .errors import InvalidInputError
+from .bicycle import Bicycle
+from .model import HeadingModel
 from .robot import PointMass
+from .unicycle import Unicycle
 from .world import prediction_from_dict, LinearPrediction, PeriodicPrediction, Prediction, SampledPrediction, WorldModel, Workspace
 
-__all__ = ["robots", "workspaces", "linear_predictions", "sampled_predictions", "periodic_predictions",
+__all__ = ["robots", "unicycles", "bicycles", "any_robots", "workspaces", "linear_predictions", "sampled_predictions", "periodic_predictions",
            "predictions", "uncertain", "worlds", "states", "non_ics_states", "controls", "data"]
 
 data = st.data
@@ -82,6 +85,36 @@ def robots(radius: tuple[float, float] = (0.2, 1.0), a_max: tuple[float, float] 
         vm = _range("v_max", *v_max, positive=True)
         cap = (st.none() | _fl(*vm)) if allow_no_cap else _fl(*vm)
     return st.builds(PointMass, _fl(*r), _fl(*a), _fl(*d), cap)
+
+
+def unicycles(radius: tuple[float, float] = (0.2, 1.0), a_max: tuple[float, float] = (0.5, 5.0),
+              omega_max: tuple[float, float] = (0.3, 3.0), dt: tuple[float, float] = (0.05, 0.25),
+              v_max: tuple[float, float] = (0.5, 4.0)) -> st.SearchStrategy[Unicycle]:
+    """Unicycles with parameters drawn from the ``(low, high)`` ranges (m, m/s^2, rad/s, s, m/s).
+    Raises :class:`InvalidInputError` for a malformed range."""
+    ranges = [_range(n, *r, positive=True) for n, r in (("radius", radius), ("a_max", a_max),
+                                                        ("omega_max", omega_max), ("dt", dt), ("v_max", v_max))]
+    return st.builds(Unicycle, *(_fl(*r) for r in ranges))
+
+
+def bicycles(radius: tuple[float, float] = (0.3, 1.2), wheelbase: tuple[float, float] = (0.5, 3.0),
+             a_max: tuple[float, float] = (0.5, 5.0), steer_max: tuple[float, float] = (0.1, 0.8),
+             dt: tuple[float, float] = (0.05, 0.25), v_max: tuple[float, float] = (0.5, 4.0),
+             footprints: bool = True) -> st.SearchStrategy[Bicycle]:
+    """Car-like robots (kinematic bicycles); with ``footprints``, half carry 2-3 disks along the
+    body axis (offsets in ``[-1, 4]`` m). Raises :class:`InvalidInputError` for a malformed range."""
+    ranges = [_range(n, *r, positive=True) for n, r in (("radius", radius), ("wheelbase", wheelbase),
+                                                        ("a_max", a_max), ("steer_max", steer_max), ("dt", dt),
+                                                        ("v_max", v_max))]
+    fp: st.SearchStrategy[Any] = st.none()
+    if footprints:
+        fp = st.none() | st.lists(_fl(-1.0, 4.0), min_size=2, max_size=3).map(tuple)
+    return st.builds(Bicycle, *(_fl(*r) for r in ranges), fp)
+
+
+def any_robots() -> st.SearchStrategy[Any]:
+    """Robots of every model: point masses, unicycles and cars."""
+    return robots() | unicycles() | bicycles()
 
 
 def workspaces(region: object = DEFAULT_REGION, allow_none: bool = True) -> st.SearchStrategy[Workspace | None]:
@@ -217,8 +250,8 @@ def states(robot: PointMass, world: WorldModel, region: object | None = None,
     half of them are drawn within a few metres of an obstacle's current centre. Raises
     :class:`InvalidInputError` for a robot or world of the wrong type or a malformed region.
     """
-    if not isinstance(robot, PointMass):
-        raise InvalidInputError("robot", robot, "a PointMass")
+    if not isinstance(robot, (PointMass, HeadingModel)):
+        raise InvalidInputError("robot", robot, "a PointMass, Unicycle or Bicycle")
     if not isinstance(world, WorldModel):
         raise InvalidInputError("world", world, "a WorldModel")
     if region is None:
@@ -228,12 +261,16 @@ def states(robot: PointMass, world: WorldModel, region: object | None = None,
         reg = _region(region)
     vcap = robot.v_max if robot.v_max is not None else 8.0
     free = _points(reg)
+    heading = isinstance(robot, HeadingModel)
     pos = free
     if near_obstacles and world.obstacles:
         centres = [tuple(o.position(0.0)) for o in world.obstacles]
         near = st.builds(lambda c, r, a: (c[0] + r * math.cos(a), c[1] + r * math.sin(a)),
                          st.sampled_from(centres), _fl(0.0, 6.0), _fl(0.0, 2 * math.pi))
         pos = free | near
+    if heading:        # (x, y, theta, v): any heading, a forward speed in [0, v_max] (the ends included)
+        return st.builds(lambda p, th, v: np.array([p[0], p[1], th, v]), pos, _fl(-math.pi, math.pi),
+                         _fl(0.0, vcap) | st.sampled_from([0.0, vcap]))
     return st.builds(lambda p, v: np.array([p[0], p[1], v[0], v[1]]), pos, _velocities(vcap))
 
 
@@ -245,10 +282,16 @@ def non_ics_states(checker: ICSChecker, world: WorldModel, **kw: Any) -> st.Sear
     return states(checker.robot, world, **kw).filter(lambda s: not checker.check(s, world).is_ics)
 
 
-def controls(robot: PointMass) -> st.SearchStrategy[NDArray[np.float64]]:
-    """Controls ``(ux, uy)`` [m/s^2] with ``|u| <= a_max`` (the boundary included). Raises
-    :class:`InvalidInputError` for a robot that is not a :class:`PointMass`."""
+def controls(robot: Any) -> st.SearchStrategy[NDArray[np.float64]]:
+    """Controls within the robot's bounds, the boundary included: ``(ux, uy)`` [m/s^2] with
+    ``|u| <= a_max`` for a point mass; ``(a, c)`` in the box ``|a| <= a_max``, ``|c| <= c_max`` for a
+    unicycle or car. Raises :class:`InvalidInputError` for anything else."""
+    if isinstance(robot, HeadingModel):
+        am, cm = robot.a_max, robot.c_max
+        edge_a = _fl(-am, am) | st.sampled_from([-am, 0.0, am])
+        edge_c = _fl(-cm, cm) | st.sampled_from([-cm, 0.0, cm])
+        return st.builds(lambda a, c: np.array([a, c]), edge_a, edge_c)
     if not isinstance(robot, PointMass):
-        raise InvalidInputError("robot", robot, "a PointMass")
+        raise InvalidInputError("robot", robot, "a PointMass, Unicycle or Bicycle")
     return st.builds(lambda r, a: np.array([r * math.cos(a), r * math.sin(a)]),
                      _fl(0.0, robot.a_max) | st.just(robot.a_max), _fl(0.0, 2 * math.pi))
