@@ -51,6 +51,8 @@ FULL = {"runs": 5, "duration": 120.0, "tf": [1.0, 3.0, 5.0], "out": Path("result
 CROWD = {"runs": 5, "duration": 120.0, "tf": [0.0], "out": Path("results") / "crowd",
          "schemes": list(CROWD_SCHEME_NAMES), "notion": list(NOTIONS), "growth": 0.5, "max_radius_extra": 0.5}
 CROWD_ONLY = ("data", "notion", "growth", "max_radius_extra")   # options refused with --scenario paper
+#: the robot models of ``--robot`` (paper scenario; docs/choices.md "Robot models")
+ROBOTS = ("point", "unicycle", "car")
 
 EPILOG = f"""\
 limits (anything else is refused with exit status 2, see docs/contract.md §11):
@@ -141,6 +143,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="output folder (default results/, with --quick results/quick/, crowd results/crowd/)")
     p.add_argument("--quick", action="store_true", help="smoke run: 1 seed, 10 s, t_F 1 and 5, in results/quick/")
     p.add_argument("--no-plots", action="store_true", help="skip the plots (and remove old ones in --out)")
+    p.add_argument("--robot", choices=ROBOTS, default=None,
+                   help="paper: the robot model, point (the paper's robot A, default), unicycle (omega_max 1.5 rad/s) or "
+                        "car (a 4 m x 1.8 m kinematic bicycle, wheelbase 2.5 m, steer_max 0.5 rad, three disks); "
+                        "the same a_max, v_max and dt; default --out results/ROBOT/ for unicycle and car")
     p.add_argument("--scenario", choices=("paper", "crowd"), default="paper",
                    help="paper: the paper's random B-spline world (default); crowd: recorded pedestrians (§15)")
     p.add_argument("--data", type=Path, nargs="+", metavar="FILE",
@@ -183,8 +189,12 @@ def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> argparse.Nam
         if a.tf is not None and 0.0 in a.tf:
             p.error(f"argument --tf: expected a horizon from {DT:g} to {MAX_TF:g} s or 'inf', got '0' "
                     "(t_F = 0, the tracker model, is for --scenario crowd)")
-        base = QUICK if a.quick else FULL
+        base = dict(QUICK if a.quick else FULL)
+        if a.robot not in (None, "point"):
+            base["out"] = base["out"] / a.robot
     else:
+        if a.robot is not None:
+            p.error("argument --robot: only with --scenario paper (the crowd benchmark's robot is the point mass)")
         if a.quick:
             p.error("argument --quick: only with --scenario paper (a short crowd run: --runs 1 --duration 10)")
         base = CROWD
@@ -261,7 +271,7 @@ def main(argv=None) -> int:
 
 
 def _main_paper(p: argparse.ArgumentParser, a: argparse.Namespace) -> int:
-    config = BenchmarkConfig(duration=a.duration)
+    config = BenchmarkConfig(duration=a.duration, robot_model=a.robot or "point")
     out: Path = a.out
     _check_out(p, out, config.to_dict())
     if a.duplicates:

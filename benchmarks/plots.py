@@ -102,7 +102,11 @@ def ics_slice(scenario: Scenario, path: Path, t: float, velocity: tuple[float, f
     img = np.zeros((resolution, resolution))
     for i, y in enumerate(ys):
         for j, x in enumerate(xs):
-            img[i, j] = checker.check([x, y, velocity[0], velocity[1]], model).is_ics
+            if checker.body:       # a unicycle or car: heading along the velocity, forward speed |velocity|
+                st = [x, y, math.atan2(velocity[1], velocity[0]), math.hypot(velocity[0], velocity[1])]
+            else:
+                st = [x, y, velocity[0], velocity[1]]
+            img[i, j] = checker.check(st, model).is_ics
     fig, ax = plt.subplots(figsize=(7, 7))
     ax.imshow(img, origin="lower", extent=(x0, x0 + window, y0, y0 + window), cmap="Greys", vmin=0, vmax=1)
     for i, o in enumerate(scenario.obstacles):

@@ -49,8 +49,10 @@ def _group(records):
     return g
 
 
-def table_i(records: list[dict]) -> str:
-    """Collisions per run, each run and the average, per scheme and t_F; the paper's value in brackets."""
+def table_i(records: list[dict], paper_numbers: bool = True) -> str:
+    """Collisions per run, each run and the average, per scheme and t_F; the paper's value in brackets
+    (only with ``paper_numbers``: the paper's robot)."""
+    PAPER_ = PAPER if paper_numbers else {}
     g = _group(records)
     schemes = list(dict.fromkeys(r["scheme"] for r in records))
     tfs = sorted({_tf(r["t_f"]) for r in records})
@@ -63,19 +65,20 @@ def table_i(records: list[dict]) -> str:
             for t in tfs:
                 runs = g[(sc, t)]
                 ours = str(runs[i]["collisions"]) if i < len(runs) else "-"
-                paper = PAPER.get(sc, {}).get(t)
+                paper = PAPER_.get(sc, {}).get(t)
                 cells.append(ours + (f" ({paper[i]})" if paper and i < len(paper) else ""))
             lines.append(f"| {sc if i == 0 else ''} | {i + 1} | " + " | ".join(cells) + " |")
         cells = []
         for t in tfs:
             m, h = mean_ci([r["collisions"] for r in g[(sc, t)]])
-            paper = PAPER.get(sc, {}).get(t)
+            paper = PAPER_.get(sc, {}).get(t)
             txt = f"**{m:.1f}**" + (f" ± {h:.1f}" if len(g[(sc, t)]) >= 2 else "")
             cells.append(txt + (f" ({np.mean(paper):.1f})" if paper else ""))
         lines.append(f"| | Average | " + " | ".join(cells) + " |")
     lines.append("")
-    lines.append("Our collisions per run; the paper's Table I value in brackets; averages with the "
-                 "half-width of a 95% confidence interval (Student t over runs).")
+    lines.append(("Our collisions per run; the paper's Table I value in brackets; averages" if paper_numbers else
+                  "Our collisions per run (another robot than the paper's: no paper values); averages")
+                 + " with the half-width of a 95% confidence interval (Student t over runs).")
     return "\n".join(lines)
 
 
@@ -117,8 +120,10 @@ def findings(records: list[dict]) -> str:
 
 def report(records: list[dict], config: dict) -> str:
     cfg = ", ".join(f"{k}={v}" for k, v in config.items())
+    robot = config.get("robot_model", "point")
     return "\n\n".join([
-        "## Table I: collisions per run", table_i(records),
+        "## Table I: collisions per run" + ("" if robot == "point" else f" (robot: {robot})"),
+        table_i(records, paper_numbers=robot == "point"),
         "## Findings", findings(records),
         "## Beyond Table I", summary(records),
         "## Settings", cfg,

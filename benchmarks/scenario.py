@@ -26,7 +26,8 @@ import numpy as np
 from numba import njit
 
 from safety._kernel import interp1
-from safety import ICSChecker, PeriodicPrediction, PointMass, SampledPrediction, WorldModel, Workspace
+from safety import (Bicycle, ICSChecker, PeriodicPrediction, PointMass, SampledPrediction, Unicycle, WorldModel, Workspace,
+                    car_footprint)
 
 __all__ = ["BenchmarkConfig", "Scenario", "make_scenario", "bspline_points", "world_model"]
 
@@ -52,8 +53,23 @@ class BenchmarkConfig:
     goal_tolerance: float = 1.0
     goal_margin: float = 5.0       # goals are drawn at least this far from the walls
     nlvo_horizon_full: float = 5.0  # NLVO's t_H when t_F = inf (it must be finite, paper §II.B)
+    #: the robot model (``--robot``): "point" (the paper's robot A), "unicycle" or "car"
+    robot_model: str = "point"
+    omega_max: float = 1.5          # the unicycle's turn-rate bound [rad/s]
+    car_length: float = 4.0         # the car: a 4 m x 1.8 m body, rear axle 0.75 m from the rear bumper,
+    car_width: float = 1.8          # wheelbase 2.5 m, steering bound 0.5 rad (docs/choices.md "Robot models")
+    car_rear_overhang: float = 0.75
+    wheelbase: float = 2.5
+    steer_max: float = 0.5
 
-    def robot(self) -> PointMass:
+    def robot(self) -> "PointMass | Unicycle | Bicycle":
+        """The robot of the benchmark: the same ``a_max``, ``v_max`` and ``dt`` for every model; the point
+        mass and the unicycle a disk of ``robot_radius``; the car the three-disk cover of its body."""
+        if self.robot_model == "unicycle":
+            return Unicycle(self.robot_radius, self.a_max, self.omega_max, self.dt, self.v_max)
+        if self.robot_model == "car":
+            offs, rad = car_footprint(self.car_length, self.car_width, self.car_rear_overhang)
+            return Bicycle(rad, self.wheelbase, self.a_max, self.steer_max, self.dt, self.v_max, footprint=offs)
         return PointMass(self.robot_radius, self.a_max, self.dt, self.v_max)
 
     def workspace(self) -> Workspace:
@@ -134,6 +150,7 @@ def make_scenario(config: BenchmarkConfig, seed: int, n_goals: int = 200) -> Sce
     goals = rng.uniform(c.goal_margin, c.size - c.goal_margin, (n_goals, 2))
     checker = ICSChecker(c.robot())
     world = WorldModel(obstacles, c.workspace())
+    # at rest (for a unicycle or car: heading 0, speed 0)
     for _ in range(10000):
         p = rng.uniform(c.robot_radius + 1.0, c.size - c.robot_radius - 1.0, 2)
         start = np.array([p[0], p[1], 0.0, 0.0])

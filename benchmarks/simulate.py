@@ -22,12 +22,17 @@ import numpy as np
 from numba import njit
 
 from safety.exact import min_distance
+from safety.model import HeadingModel
 from safety.world import _motion
 from schemes import Scheme
 
 from .scenario import Scenario, world_model
 
-__all__ = ["RunResult", "simulate", "period_contacts", "period_violations"]
+__all__ = ["RunResult", "simulate", "period_contacts", "period_violations", "body_period_contacts"]
+
+#: The contact detector of the unicycle and the car resolves time down to this [s]: an interval still
+#: undecided at that width counts as a contact (a graze deeper than about ``speed * 1e-7`` m).
+CONTACT_TIME_RESOLUTION = 1e-7
 
 #: An excess of the true disk over the model's disk [m] counted as a model violation (the rounding of
 #: re-evaluating the same motion is ~1e-14 m).
@@ -94,6 +99,77 @@ def period_contacts(state: np.ndarray, u: np.ndarray, dt: float, radius: float, 
         d, _ = min_distance(p0, v0, u, o, 0.0, dt)
         hits[i] = d < R
     wall = truth.workspace is not None and _wall_clearance(p0, v0, u, dt, radius, truth.workspace) < 0.0
+    return hits, wall
+
+
+def body_period_contacts(robot: HeadingModel, state: np.ndarray, u: np.ndarray, truth) -> tuple[np.ndarray, bool]:
+    """:func:`period_contacts` for a unicycle or car, in continuous time by interval refinement: on an
+    interval ``[t0, t1]`` every disk ``d`` and obstacle ``i`` have the distance bound
+    ``(d(t0) + d(t1) - (L_d + w_i)(t1 - t0)) / 2 - R_i - eps`` (T1, with the model's position error
+    ``eps``); an interval is clear when that is ``>= 0``, a contact when a computed distance is below
+    ``R_i - eps``, and split in two otherwise, down to :data:`CONTACT_TIME_RESOLUTION` (undecided
+    then: a contact). Walls the same way with each coordinate's Lipschitz bound."""
+    dt = robot.dt
+    v0 = float(state[3])
+    v1 = max(0.0, v0 + float(u[0]) * dt)
+    V = max(v0, v1)
+    offs = np.abs(np.asarray(robot.offsets, float))
+    Ld = V + float(robot.rate_bound(np.array(V), np.array(float(u[1])))) * offs          # (D,)
+    eps = robot.error_per_period(V)
+
+    def centres(ts: np.ndarray) -> np.ndarray:                                           # (T, D, 2)
+        X, Y, TH, _ = robot.advance(state[0], state[1], state[2], state[3], u[0], u[1], ts)
+        return robot.footprint(np.asarray(X), np.asarray(Y), np.asarray(TH))
+
+    N = len(truth.obstacles)
+    hits = np.zeros(N, dtype=bool)
+    ts = np.linspace(0.0, dt, 17)
+    P = centres(ts)
+    reach = float(Ld.max()) * dt + float(np.abs(offs).max()) + eps
+    c0 = truth.centres(np.zeros(1))[:, 0]
+    ref = state[:2]
+    for i, o in enumerate(truth.obstacles):
+        R = robot.radius + o.radius
+        if math.hypot(c0[i, 0] - ref[0], c0[i, 1] - ref[1]) - reach - o.speed_bound * dt >= R:
+            continue
+        w = o.speed_bound
+        stack = [(ts, P)]
+        while stack and not hits[i]:
+            tt, PP = stack.pop()
+            b = o.positions(tt)                                                          # (T, 2)
+            d = np.hypot(PP[..., 0] - b[:, None, 0], PP[..., 1] - b[:, None, 1])          # (T, D)
+            if (d < R - eps).any():
+                hits[i] = True
+                break
+            h = np.diff(tt)[:, None]
+            lb = 0.5 * (d[:-1] + d[1:] - (Ld[None, :] + w) * h) - R - eps                # (T-1, D)
+            bad = np.nonzero((lb < 0.0).any(axis=1))[0]
+            for g in bad:
+                if tt[g + 1] - tt[g] <= CONTACT_TIME_RESOLUTION:
+                    hits[i] = True
+                    break
+                sub = np.linspace(tt[g], tt[g + 1], 5)
+                stack.append((sub, centres(sub)))
+    wall = False
+    ws = truth.workspace
+    if ws is not None:
+        r = robot.radius + eps
+        stack = [(ts, P)]
+        while stack and not wall:
+            tt, PP = stack.pop()
+            gap = np.minimum.reduce([PP[..., 0] - r - ws.xmin, PP[..., 1] - r - ws.ymin,
+                                     ws.xmax - PP[..., 0] - r, ws.ymax - PP[..., 1] - r])      # (T, D)
+            if (gap < 0.0).any():
+                wall = True
+                break
+            h = np.diff(tt)[:, None]
+            lb = 0.5 * (gap[:-1] + gap[1:] - Ld[None, :] * h)
+            for g in np.nonzero((lb < 0.0).any(axis=1))[0]:
+                if tt[g + 1] - tt[g] <= CONTACT_TIME_RESOLUTION:
+                    wall = True
+                    break
+                sub = np.linspace(tt[g], tt[g + 1], 5)
+                stack.append((sub, centres(sub)))
     return hits, wall
 
 
@@ -179,6 +255,7 @@ def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | N
     """Run ``scheme`` on ``scenario`` with knowledge horizon ``t_f`` for ``duration`` seconds."""
     c = scenario.config
     robot = c.robot()
+    body = isinstance(robot, HeadingModel)
     dt = robot.dt
     T = c.duration if duration is None else duration
     steps = int(round(T / dt))
@@ -205,11 +282,17 @@ def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | N
         dec = scheme.decide(s, goal, model)
         times.append(time.perf_counter() - t0)
         u = np.asarray(dec.control, float)
-        nu = float(np.hypot(*u))
-        if nu > robot.a_max:
-            u = u * (robot.a_max / nu)
+        if body:                      # the box of the unicycle's or car's controls
+            u = np.clip(u, [-robot.a_max, -robot.c_max], [robot.a_max, robot.c_max])  # type: ignore[union-attr]
+        else:
+            nu = float(np.hypot(*u))
+            if nu > robot.a_max:
+                u = u * (robot.a_max / nu)
         no_adm += not dec.admissible
-        hits, wall = period_contacts(s, u, dt, robot.radius, truth)
+        if body:
+            hits, wall = body_period_contacts(robot, s, u, truth)  # type: ignore[arg-type]
+        else:
+            hits, wall = period_contacts(s, u, dt, robot.radius, truth)
         new = hits & ~in_contact
         n_obs += int(new.sum())
         violated = period_violations(model, truth, dt)
@@ -224,15 +307,28 @@ def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | N
         # contact status at the period's end, for the next period's "already in contact"
         truth1 = scenario.truth(t + dt)
         c1 = truth1.centres(np.zeros(1))[:, 0]
-        in_contact = np.hypot(c1[:, 0] - s1[0], c1[:, 1] - s1[1]) < robot.radius + radii
         ws = truth1.workspace
         assert ws is not None                  # the paper's workspace is closed
         r = robot.radius
-        wall_contact = bool(min(s1[0] - r - ws.xmin, s1[1] - r - ws.ymin, ws.xmax - s1[0] - r, ws.ymax - s1[1] - r) < 0)
-        # path length: |v0 + u tau| integrated (Simpson, 8 panels: exact enough for a report)
-        tau = np.linspace(0.0, dt, 9)
-        sp = np.hypot(*(s[2:][None] + u[None] * tau[:, None]).T)
-        dist += float(dt / 24 * (sp[0] + 4 * sp[1:-1:2].sum() + 2 * sp[2:-1:2].sum() + sp[-1]))
+        if body:
+            disks = robot.footprint(np.array([s1[0]]), np.array([s1[1]]), np.array([s1[2]]))[0]  # type: ignore[union-attr]
+        else:
+            disks = s1[None, :2]
+        in_contact = np.zeros(len(radii), dtype=bool)
+        for q in disks:
+            in_contact |= np.hypot(c1[:, 0] - q[0], c1[:, 1] - q[1]) < robot.radius + radii
+        wall_contact = bool(min(min(q[0] - r - ws.xmin, q[1] - r - ws.ymin, ws.xmax - q[0] - r, ws.ymax - q[1] - r)
+                                for q in disks) < 0)
+        if body:
+            # the reference point's path length: v is linear until it saturates at 0
+            a, v0 = float(u[0]), float(s[3])
+            stop = v0 / -a if a < 0.0 else math.inf
+            dist += v0 * v0 / (2 * -a) if stop < dt else float(v0 + s1[3]) * 0.5 * dt
+        else:
+            # path length: |v0 + u tau| integrated (Simpson, 8 panels: exact enough for a report)
+            tau = np.linspace(0.0, dt, 9)
+            sp = np.hypot(*(s[2:][None] + u[None] * tau[:, None]).T)
+            dist += float(dt / 24 * (sp[0] + 4 * sp[1:-1:2].sum() + 2 * sp[2:-1:2].sum() + sp[-1]))
         s, truth = s1, truth1
         if traj is not None:
             traj.append((round(t + dt, 6), float(s[0]), float(s[1])))

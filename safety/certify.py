@@ -288,6 +288,8 @@ def certify(checker: ICSChecker, state: ArrayLike, control: ArrayLike, world: Wo
     if hint is not None:
         hint = checker.maneuvers.validate(hint)
     checker._in_range(s)
+    if checker.body:
+        return _certify_body(checker, s, u, world, hint)
     if not robot.control_ok(u):
         return Refusal("control_bound", f"|u| = {float(np.hypot(*u))} exceeds a_max = {robot.a_max}")
     if checker.compiled:   # the admissible case in one compiled call (the same tests as below)
@@ -317,6 +319,30 @@ def certify(checker: ICSChecker, state: ArrayLike, control: ArrayLike, world: Wo
         return Refusal("transition_collides", f"{why} the certificate's sample intervals prove only a clearance of "
                        f"{cert.clearance} <= margin {checker.margin}".strip(), cert.clearance)
     return cert
+
+
+def _certify_body(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np.float64], world: WorldModel,
+                  hint: tuple[int, int] | None) -> "Certificate | Refusal":
+    """:func:`certify` for a unicycle or car: the same four tests, a :class:`BodyCertificate`."""
+    from .body_certificate import build_body_certificate
+    robot = checker.robot
+    if not robot.control_ok(u):
+        return Refusal("control_bound", f"control {u.tolist()} is outside the box |a| <= a_max = {robot.a_max}, "
+                       f"|c| <= {robot.c_max}")  # type: ignore[union-attr]
+    s1 = robot.step(s, u)
+    if not robot.speed_ok(float(s1[3])):
+        return Refusal("speed_bound", f"next speed {float(s1[3])} exceeds v_max = {robot.v_max}")
+    tc = checker.transition_clearance(s, u, world)
+    if not tc > checker.margin:
+        return Refusal("transition_collides", f"certified clearance during the period is {tc} <= margin {checker.margin}", tc)
+    verdict = checker.check(s1, world, hint=hint, at_period=1)
+    if verdict.is_ics:
+        return Refusal("next_state_ics", "the next state is in ICS_E: every turning brake from it collides", tc)
+    cert = build_body_certificate(checker, s, u, verdict.witness, world)  # type: ignore[arg-type]
+    if not cert.clearance > checker.margin:
+        return Refusal("transition_collides", f"the certificate's sample intervals prove only a clearance of "
+                       f"{cert.clearance} <= margin {checker.margin}", cert.clearance)
+    return cert  # type: ignore[return-value]
 
 
 def build_certificate(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np.float64], witness: tuple[int, int],

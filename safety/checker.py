@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -235,8 +235,10 @@ class ICSChecker:
             raise InvalidInputError("robot", robot, "a PointMass, Unicycle or Bicycle")
         #: True for a heading model (unicycle, car): the sampled engine of :mod:`safety._bodies`
         self.body = isinstance(robot, HeadingModel)
-        self.robot = robot
-        self.maneuvers = maneuvers
+        #: the robot model (a PointMass, Unicycle or Bicycle) and its maneuver family (typed loosely: the
+        #: engine dispatches on :attr:`body`)
+        self.robot: Any = robot
+        self.maneuvers: Any = maneuvers
         self.substeps = V.integer("substeps", substeps, minimum=1, maximum=LIM.MAX_SUBSTEPS)
         self.margin = V.real("margin", margin, minimum=LIM.MIN_MARGIN, maximum=LIM.MAX_RADIUS)
         self.chunk = V.integer("chunk", chunk, minimum=1, maximum=1 << 20)
@@ -700,6 +702,10 @@ class ICSChecker:
         """:meth:`check` for a heading model: every maneuver integrated by the model's step, the rest
         phase first for all, then the moving phase chunk by chunk (hint first), early exit."""
         fam = self.maneuvers
+        if self.compiled:
+            got = self._check_body_compiled(s, world, hint, at)
+            if got is not None:
+                return got
         plan = fam.plan(self.robot, s)
         order = list(range(len(fam.maneuvers)))
         if hint is not None:
@@ -724,6 +730,46 @@ class ICSChecker:
             if clr[best] > self.margin:
                 return Verdict(False, (int(plan.ids[idx[best], 0]), int(plan.ids[idx[best], 1])), float(clr[best]), done)
         return Verdict(True, None, float("-inf"), len(order))
+
+    def _body_order(self, hint) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(maneuvers, their turn rates, their cruise steps) in the family's order, ``hint`` first (cached)."""
+        got = self._orders.get(("body", hint))
+        if got is None:
+            fam = self.maneuvers
+            ids = list(fam.maneuvers)
+            if hint is not None:
+                ids.remove(hint)
+                ids.insert(0, hint)
+            arr = np.array(ids, dtype=np.int64)
+            got = (arr, np.ascontiguousarray(fam.rates(self.robot)[arr[:, 0]]), np.ascontiguousarray(arr[:, 1]))  # type: ignore[union-attr, arg-type]
+            self._orders[("body", hint)] = got
+        return got
+
+    def _check_body_compiled(self, s: np.ndarray, world: WorldModel, hint, at: int, latest: bool = False):
+        """The compiled engine of the heading models (:mod:`safety._bodies_kernel`); None when the world
+        cannot be packed. With ``latest``: the latest first-failure time over E(s) (``inf`` if certified)."""
+        from . import _bodies_kernel as BK
+        robot = self.robot
+        periods = self._periods(float(s[3]))
+        cw = self._compiled_world(world, periods + at, at)
+        if cw is None:
+            return None
+        B, w, R, rho, Rr, has_ws, wsa, trace = cw
+        ids, rates, ks = self._body_order(hint)
+        m = self.substeps
+        L = float(getattr(robot, "wheelbase", 1.0))
+        offs = np.asarray(robot.offsets, float)  # type: ignore[union-attr]
+        eps_pp = robot.error_per_period(float(s[3]))  # type: ignore[union-attr]
+        idx, clr, n, late = BK.body_check(BK.MODEL_IDS[robot.kind], L, offs, robot.radius, robot.a_max, robot.dt, m,  # type: ignore[union-attr]
+                                          self.margin, np.asarray(s, float), rates, ks, B, at * m, B.shape[1] - at * m,
+                                          at * robot.dt, w, R, rho, Rr, has_ws, wsa, eps_pp, latest, *trace)
+        if idx == -2:  # pragma: no cover - the buffers are sized by the same period bound
+            return None
+        if latest:
+            return float(late)
+        if idx < 0:
+            return Verdict(True, None, float("-inf"), int(n))
+        return Verdict(False, (int(ids[idx, 0]), int(ids[idx, 1])), float(clr), int(n))
 
     def _body_transitions(self, state: np.ndarray, controls: np.ndarray, world: WorldModel) -> np.ndarray:
         """Transition clearances of a heading model: one period of each control (the moving-phase

@@ -31,6 +31,13 @@ closest admissible control it finds, with its certificate:
 5. **Above the speed cap** by more than one period of braking (``|v| - a_max dt > v_max``):
    every next speed exceeds ``v_max``, so no control can be certified although the state may be
    outside ICS_E; the brake control is returned with ``certificate = None`` and that reason.
+
+**Unicycle and car** (docs/contract.md §13): the control set is the box ``|a| <= a_max``,
+``|c| <= c_max``, so distances between controls are measured in the box's own scale,
+``|((a - a') / a_max, (c - c') / c_max)|``; the pool is the kernel plus a box grid (``2 rings + 1``
+accelerations x ``directions // 2 + 1`` values of ``c``); the projection is the quadratic program
+``min |D (u - u_nom)|^2`` s.t. the box and the linearised rows (every disk of the footprint), solved
+by Clarabel (nonnegative cone only); a nominal outside the box is clipped to it first.
 """
 
 from __future__ import annotations
@@ -46,6 +53,7 @@ from .certify import Certificate, Refusal, certify
 from .checker import ICSChecker
 from .errors import InvalidInputError
 from .maneuvers import integrate
+from .model import HeadingModel
 from .world import WorldModel
 
 __all__ = ["SafetyFilter", "FilterResult"]
@@ -92,8 +100,19 @@ class SafetyFilter:
         self.bisections = V.integer("bisections", bisections, minimum=0, maximum=64)
         self.budget = None if budget is None else V.integer("budget", budget, minimum=0, maximum=1 << 20)
         a = self.robot.a_max
+        #: a unicycle or car: box controls (module docstring)
+        self.box = isinstance(self.robot, HeadingModel)
         grid = [np.zeros(2)]
-        for i in range(1, self.rings + 1):
+        if self.box:
+            rb = self.robot
+            nc = self.directions // 2 + 1
+            cs = np.linspace(-rb.c_max, rb.c_max, nc) if nc > 1 else np.zeros(1)  # type: ignore[union-attr]
+            grid += [np.array([x, c]) for x in a * np.arange(-self.rings, self.rings + 1) / self.rings for c in cs
+                     if not (x == 0.0 and c == 0.0)]
+            self.scale = np.array([1.0 / a, 1.0 / rb.c_max])  # type: ignore[union-attr]
+        else:
+            self.scale = np.ones(2)
+        for i in range(1, self.rings + 1 if not self.box else 1):
             for j in range(self.directions):
                 th = 2 * np.pi * (j + 0.5 * (i % 2)) / self.directions
                 grid.append(a * i / self.rings * np.array([np.cos(th), np.sin(th)]))
@@ -110,9 +129,14 @@ class SafetyFilter:
             from scipy import sparse
             settings = clarabel.DefaultSettings()
             settings.verbose = False
-            P = sparse.triu(sparse.csc_matrix(2.0 * np.eye(2))).tocsc()
-            soc_A = np.array([[0.0, 0.0], [-1.0, 0.0], [0.0, -1.0]])
-            soc_b = np.array([self.robot.a_max, 0.0, 0.0])
+            P = sparse.triu(sparse.csc_matrix(2.0 * np.diag(self.scale ** 2))).tocsc()
+            if self.box:      # lo <= u <= hi as four nonnegative rows
+                cm = self.robot.c_max  # type: ignore[union-attr]
+                soc_A = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
+                soc_b = np.array([self.robot.a_max, self.robot.a_max, cm, cm])
+            else:
+                soc_A = np.array([[0.0, 0.0], [-1.0, 0.0], [0.0, -1.0]])
+                soc_b = np.array([self.robot.a_max, 0.0, 0.0])
             self._qp = (clarabel, sparse, settings, P, soc_A, soc_b)
         return self._qp
 
@@ -123,8 +147,12 @@ class SafetyFilter:
         clarabel, sparse, settings, P, soc_A, soc_b = self._program()
         AA = sparse.csc_matrix(np.vstack([A, soc_A]))
         bb = np.concatenate([b, soc_b])
-        cones = ([clarabel.NonnegativeConeT(len(b))] if len(b) else []) + [clarabel.SecondOrderConeT(3)]
-        sol = clarabel.DefaultSolver(P, -2.0 * np.asarray(target, float), AA, bb, cones, settings).solve()
+        if self.box:
+            cones = [clarabel.NonnegativeConeT(len(b) + 4)]
+        else:
+            cones = ([clarabel.NonnegativeConeT(len(b))] if len(b) else []) + [clarabel.SecondOrderConeT(3)]
+        q = -2.0 * (self.scale ** 2) * np.asarray(target, float)
+        sol = clarabel.DefaultSolver(P, q, AA, bb, cones, settings).solve()
         if str(sol.status) not in ("Solved", "AlmostSolved"):
             return None
         return np.array(sol.x, float)
@@ -143,13 +171,18 @@ class SafetyFilter:
         if first.ok:
             return FilterResult(u_nom.copy(), first, False, "nominal control is admissible")
         refusal: Refusal = first
-        speed = float(np.hypot(s[2], s[3]))
+        speed = float(s[3]) if self.box else float(np.hypot(s[2], s[3]))
         if robot.v_max is not None and not robot.speed_ok(max(0.0, speed - robot.a_max * robot.dt)):
-            u = checker.maneuvers.brake_control(robot, s[2:])
+            u = (np.array([-robot.a_max, 0.0]) if self.box else
+                 checker.maneuvers.brake_control(robot, s[2:]))  # type: ignore[union-attr, arg-type]
             return FilterResult(u, None, True, f"speed {speed:.6g} m/s is above v_max = {robot.v_max:g} by more than "
                                 f"one period of braking (a_max dt = {robot.a_max * robot.dt:.6g} m/s): every next "
                                 "speed exceeds the cap, so no control can be certified; braking", refusal)
-        target = u_nom if robot.control_ok(u_nom) else u_nom * (robot.a_max / float(np.hypot(*u_nom)))
+        if self.box:           # clipped to the box
+            cm = robot.c_max  # type: ignore[union-attr]
+            target = np.clip(u_nom, [-robot.a_max, -cm], [robot.a_max, cm])
+        else:
+            target = u_nom if robot.control_ok(u_nom) else u_nom * (robot.a_max / float(np.hypot(*u_nom)))
         # 1. the guarantee: the first control of the current witness (kernel theorem, T6)
         here = checker.check(s, world)
         if here.is_ics:
@@ -159,14 +192,14 @@ class SafetyFilter:
         if not best.ok:  # pragma: no cover - T6 says this cannot happen (rounding aside)
             return self._best_effort(s, world, refusal)
         # 2. pool controls nearer the nominal than the best so far, nearest first (bounded budget)
-        found = self._nearest_in_pool(s, target, world, float(np.hypot(*(best.control - target))))
+        found = self._nearest_in_pool(s, target, world, self._dist(best.control, target))
         if found is not None:
             c = certify(checker, s, found[0], world, hint=found[1])
             if c.ok:
                 best = c
         # 3. the projection towards the nominal, linearised around the best certified control;
         # candidate points are tested (admissibility only), the chosen one certified at the end
-        if float(np.hypot(*(best.control - target))) > 1e-9:
+        if self._dist(best.control, target) > 1e-9:
             better = self._project(s, target, best.control, best, world)
             if better is not None:
                 c = certify(checker, s, better[0], world, hint=better[1])
@@ -175,11 +208,18 @@ class SafetyFilter:
         return FilterResult(best.control.copy(), best, True, f"nominal refused ({refusal.reason}); "
                             f"nearest certified control", refusal)
 
+    def _dist(self, a: np.ndarray, b: np.ndarray) -> float:
+        """Distance between controls in the control set's scale (module docstring)."""
+        d = (np.asarray(a, float) - np.asarray(b, float)) * self.scale
+        return float(np.hypot(d[0], d[1]))
+
     def _first_control(self, s: np.ndarray, witness: tuple[int, int]) -> np.ndarray:
         """The first control of maneuver ``witness`` from ``s`` (bit for bit that of
         :func:`safety.maneuvers.integrate`): ``u_j`` for a swerve, the brake control otherwise."""
         j, k = witness
         fam = self.checker.maneuvers
+        if self.box:
+            return fam.first_control(self.robot, s, witness)  # type: ignore[union-attr, arg-type]
         return fam.swerve_control(self.robot, j) if k >= 1 else fam.brake_control(self.robot, s[2:])
 
     def _admissible(self, s: np.ndarray, u: np.ndarray, world: WorldModel, hint) -> tuple[int, int] | None:
@@ -198,7 +238,7 @@ class SafetyFilter:
         closer than ``within``, with its witness; None if none is admissible."""
         robot, checker = self.robot, self.checker
         pool = np.vstack([self._grid, checker.kernel(s)])
-        dist = np.hypot(*(pool - target).T)
+        dist = np.hypot(*((pool - target) * self.scale).T)
         order = np.argsort(dist, kind="stable")
         order = order[dist[order] < within - 1e-12]
         if self.budget is not None:
@@ -207,8 +247,8 @@ class SafetyFilter:
             return None
         pool = pool[order]
         tc = checker.transitions_clearance(s, pool, world)
-        v1 = s[2:][None, :] + pool * robot.dt
-        ok = (tc > checker.margin) & np.array([robot.speed_ok(float(x)) for x in np.hypot(*v1.T)])
+        sp1 = np.maximum(s[3] + pool[:, 0] * robot.dt, 0.0) if self.box else np.hypot(*(s[2:][None, :] + pool * robot.dt).T)
+        ok = (tc > checker.margin) & np.array([robot.speed_ok(float(x)) for x in sp1])
         idx = np.nonzero(ok)[0]
         pos, sizes = 0, [4, 16]
         while pos < len(idx):
@@ -227,6 +267,8 @@ class SafetyFilter:
         fam = checker.maneuvers
         j, k = cert.witness
         eps = 1e-4
+        if self.box:
+            return self._box_constraints(s, u0, cert, world)
         us = np.array([u0, u0 + [eps, 0.0], u0 + [0.0, eps]])
         paths = []
         for u in us:
@@ -271,6 +313,60 @@ class SafetyFilter:
         keep = np.argsort(sl)[: self.max_constraints]          # the tightest rows
         return A[keep], bb[keep]
 
+    def _box_constraints(self, s: np.ndarray, u0: np.ndarray, cert, world: WorldModel):
+        """:meth:`_constraints` for a unicycle or car: every disk's centre on the path "u for one
+        period, then the witness" (finite differences in ``a`` and ``c``), against every obstacle and
+        the walls, tightened by the Lipschitz loss, the position error and the buffer."""
+        from .turning import plan_rows
+        robot, checker = self.robot, self.checker
+        fam = checker.maneuvers
+        j, k = cert.witness
+        cm = robot.c_max  # type: ignore[union-attr]
+        da, dc = 1e-4 * robot.a_max, 1e-4 * cm
+        us = np.array([u0, u0 + [da if u0[0] + da <= robot.a_max else -da, 0.0],
+                       u0 + [0.0, dc if u0[1] + dc <= cm else -dc]])
+        steps = us - u0[None]
+        rate = np.array([fam.rate(robot, j)])  # type: ignore[union-attr, arg-type]
+        pts = []
+        for u in us:
+            plan = plan_rows(robot, s, rate, np.array([k]), first=u[None, :])  # type: ignore[arg-type]
+            n = plan.n_periods
+            smp = robot.samples(plan.starts, plan.controls, n, checker.substeps)  # type: ignore[union-attr]
+            pts.append(smp.pos[0])                                    # (G, D, 2)
+        G = min(p.shape[0] for p in pts)
+        D = pts[0].shape[1]
+        P0 = pts[0][:G].reshape(G * D, 2)
+        J = np.stack([(pts[1][:G].reshape(G * D, 2) - P0) / steps[1, 0],
+                      (pts[2][:G].reshape(G * D, 2) - P0) / steps[2, 1]], axis=2)        # (G D, 2, 2)
+        times = np.repeat(cert.times[:G], D)
+        h = robot.dt / checker.substeps
+        Lmax = float(np.max(cert.disk_speed_bounds)) if cert.disk_speed_bounds.size else 0.0
+        rows, rhs, slack = [], [], []
+        B = world.centres(cert.times[:G])                              # (N, G, 2)
+        for i, o in enumerate(world.obstacles):
+            diff = P0 - np.repeat(B[i], D, axis=0)
+            d = np.hypot(*diff.T)
+            nrm = diff / np.maximum(d, 1e-12)[:, None]
+            need = (robot.radius + o.radius_at(float(times[-1])) + checker.margin + 0.5 * (Lmax + o.speed_bound + o.growth) * h
+                    + cert.position_error + self.buffer)
+            g = np.einsum("gi,gij->gj", nrm, J)
+            rows.append(-g)
+            rhs.append(d - need - g @ u0)
+            slack.append(d - need)
+        ws = world.workspace
+        if ws is not None:
+            r = robot.radius + checker.margin + 0.5 * Lmax * h + cert.position_error + self.buffer
+            for ax, lo, hi in ((0, ws.xmin, ws.xmax), (1, ws.ymin, ws.ymax)):
+                gx = J[:, ax, :]
+                rows += [-gx, gx]
+                rhs += [P0[:, ax] - lo - r - gx @ u0, hi - r - P0[:, ax] + gx @ u0]
+                slack += [P0[:, ax] - lo - r, hi - r - P0[:, ax]]
+        if not rows:
+            return np.zeros((0, 2)), np.zeros(0)
+        A, bb, sl = np.vstack(rows), np.concatenate(rhs), np.concatenate(slack)
+        keep = np.argsort(sl)[: self.max_constraints]
+        return A[keep], bb[keep]
+
     def _project(self, s, target, u0, cert, world):
         """The admissible control nearest ``target`` found from ``u0``, with its witness: the QP's
         solution if admissible, else the best admissible point of bisections from ``u0`` towards it
@@ -279,17 +375,20 @@ class SafetyFilter:
         ends = []
         try:
             cand = self._solve(target, A, b)
-            if cand is not None:
+            if cand is not None and self.box:
+                cm = self.robot.c_max  # type: ignore[union-attr]
+                ends.append(np.clip(cand, [-self.robot.a_max, -cm], [self.robot.a_max, cm]))
+            elif cand is not None:
                 na = float(np.hypot(*cand))
                 ends.append(cand * (self.robot.a_max / na) if na > self.robot.a_max else cand)
         except Exception:  # a solver failure only loses the refinement (documented)
             pass
         ends.append(np.asarray(target, float))
-        best, d_best = None, float(np.hypot(*(u0 - target)))
+        best, d_best = None, self._dist(u0, target)
         for end in ends:
             wit = self._admissible(s, end, world, cert.witness)
             if wit is not None:
-                d = float(np.hypot(*(end - target)))
+                d = self._dist(end, target)
                 if d < d_best:
                     best, d_best = (end, wit), d
                 continue
@@ -300,7 +399,7 @@ class SafetyFilter:
                 wit = self._admissible(s, x, world, cert.witness)
                 if wit is not None:
                     lo = mid
-                    d = float(np.hypot(*(x - target)))
+                    d = self._dist(x, target)
                     if d < d_best:
                         best, d_best = (x, wit), d
                 else:

@@ -18,11 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from safety import PointMass, WorldModel
+from safety import HeadingModel, PointMass, WorldModel
 from safety import _validate as V
 from safety.errors import InvalidInputError
 
-__all__ = ["Scheme", "Decision", "candidate_controls", "objective", "preferred_velocity"]
+__all__ = ["Scheme", "Decision", "candidate_controls", "objective", "preferred_velocity", "next_velocities",
+           "next_speeds"]
 
 
 @dataclass(frozen=True)
@@ -41,10 +42,20 @@ class Decision:
     witness: tuple[int, int] | None = None
 
 
-def candidate_controls(robot: PointMass, rings: int = 3, directions: int = 16) -> NDArray[np.float64]:
+def candidate_controls(robot: "PointMass | HeadingModel", rings: int = 3, directions: int = 16) -> NDArray[np.float64]:
     """``u = 0`` plus ``rings x directions`` controls [m/s^2] on circles of radius ``a_max i / rings``
     (odd rings rotated half a step): the candidate set every scheme shares, shape
-    ``(1 + rings * directions, 2)`` (docs/contract.md §7). No validation."""
+    ``(1 + rings * directions, 2)`` (docs/contract.md §7). For a unicycle or car, the box grid
+    ``a in {a_max i / rings : |i| <= rings}`` x ``c in {c_max (2 l / directions - 1)... }``:
+    ``2 rings + 1`` accelerations times ``directions // 2 + 1`` evenly spaced values of the second
+    control from ``-c_max`` to ``c_max`` (so 7 x 9 = 63 by default; straight included). No validation."""
+    if isinstance(robot, HeadingModel):
+        nc = directions // 2 + 1
+        acc = robot.a_max * np.arange(-rings, rings + 1) / rings
+        cs = np.linspace(-robot.c_max, robot.c_max, nc) if nc > 1 else np.zeros(1)
+        # the zero control first (as for the point mass), then the grid
+        grid = np.array([[a, c] for a in acc for c in cs if not (a == 0.0 and c == 0.0)])
+        return np.vstack([np.zeros((1, 2)), grid])
     out = [np.zeros(2)]
     for i in range(1, rings + 1):
         rad = robot.a_max * i / rings
@@ -54,7 +65,7 @@ def candidate_controls(robot: PointMass, rings: int = 3, directions: int = 16) -
     return np.array(out)
 
 
-def preferred_velocity(robot: PointMass, state: NDArray[np.float64], goal: NDArray[np.float64],
+def preferred_velocity(robot: "PointMass | HeadingModel", state: NDArray[np.float64], goal: NDArray[np.float64],
                        speed: float) -> NDArray[np.float64]:
     """``v_pref = speed unit(goal - p)`` [m/s] (zero at the goal), ``p`` the position of ``state``
     and ``goal`` [m] (docs/contract.md §7). No validation."""
@@ -63,11 +74,32 @@ def preferred_velocity(robot: PointMass, state: NDArray[np.float64], goal: NDArr
     return np.zeros(2) if n == 0.0 else speed * d / n
 
 
-def objective(robot: PointMass, state: NDArray[np.float64], controls: NDArray[np.float64],
-              v_pref: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Cost [m/s] of each control (rows of ``controls``): ``|v + u dt - v_pref|``, the shared
-    navigation objective (lower is better; docs/contract.md §7). No validation."""
+def next_velocities(robot: "PointMass | HeadingModel", state: NDArray[np.float64],
+                    controls: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The world-frame velocity [m/s] one period after ``state`` under each control, shape (C, 2):
+    ``v + u dt`` for the point mass, ``v' (cos theta', sin theta')`` of the model's step for a
+    unicycle or car. No validation."""
+    if isinstance(robot, HeadingModel):
+        nxt = robot.step_rows(np.broadcast_to(state, (controls.shape[0], 4)).copy(), controls)
+        return nxt[:, 3:4] * np.stack([np.cos(nxt[:, 2]), np.sin(nxt[:, 2])], axis=1)
+    return state[2:][None, :] + controls * robot.dt
+
+
+def next_speeds(robot: "PointMass | HeadingModel", state: NDArray[np.float64],
+                controls: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The speed [m/s] one period after ``state`` under each control, shape (C,). No validation."""
+    if isinstance(robot, HeadingModel):
+        return np.maximum(state[3] + controls[:, 0] * robot.dt, 0.0)
     v1 = state[2:][None, :] + controls * robot.dt
+    return np.hypot(v1[:, 0], v1[:, 1])
+
+
+def objective(robot: "PointMass | HeadingModel", state: NDArray[np.float64], controls: NDArray[np.float64],
+              v_pref: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Cost [m/s] of each control (rows of ``controls``): ``|v' - v_pref|`` with ``v'`` the velocity
+    after one period (:func:`next_velocities`; ``v + u dt`` for the point mass), the shared
+    navigation objective (lower is better; docs/contract.md §7). No validation."""
+    v1 = next_velocities(robot, state, controls)
     return np.hypot(*(v1 - v_pref[None, :]).T)
 
 
@@ -81,9 +113,10 @@ class Scheme(ABC):
 
     name: str = "scheme"
 
-    def __init__(self, robot: PointMass, *, rings: int = 3, directions: int = 16, speed: float | None = None):
-        if not isinstance(robot, PointMass):
-            raise InvalidInputError("robot", robot, "a PointMass")
+    def __init__(self, robot: "PointMass | HeadingModel", *, rings: int = 3, directions: int = 16,
+                 speed: float | None = None):
+        if not isinstance(robot, (PointMass, HeadingModel)):
+            raise InvalidInputError("robot", robot, "a PointMass, Unicycle or Bicycle")
         self.robot = robot
         self.rings = V.integer("rings", rings, minimum=1)
         self.directions = V.integer("directions", directions, minimum=1)
@@ -110,12 +143,12 @@ class Scheme(ABC):
         do, the one that slows down most). No validation."""
         c = self._candidates
         if self.robot.v_max is not None:
-            v1 = state[2:][None, :] + c * self.robot.dt
-            keep = np.hypot(*v1.T) <= self.robot.v_max * (1 + 1e-9)
+            sp = next_speeds(self.robot, state, c)
+            keep = sp <= self.robot.v_max * (1 + 1e-9)
             if keep.any():
                 c = c[keep]
             else:  # over the cap already: keep the ones that slow down the most
-                c = c[np.argsort(np.hypot(*v1.T))[:1]]
+                c = c[np.argsort(sp)[:1]]
         return c
 
     def ordered(self, state: NDArray[np.float64], goal: NDArray[np.float64],

@@ -27,10 +27,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from safety import BrakingManeuvers, ICSChecker, PointMass, WorldModel
+from safety import BrakingManeuvers, HeadingModel, ICSChecker, PointMass, TurningBrakes, WorldModel
 from safety.checker import DEFAULT_MARGIN
 
-from .base import Decision, Scheme
+from .base import Decision, Scheme, next_speeds
 
 __all__ = ["ICSAvoid"]
 
@@ -41,13 +41,14 @@ class ICSAvoid(Scheme):
     ICS_E; the candidates include the Safe Control Kernel, so one is admissible whenever the state is
     outside ICS_E under a time-consistent model (docs/contract.md §6-7).
 
-    ``maneuvers``: the family E (default :class:`BrakingManeuvers`); ``substeps``, ``margin`` [m],
+    ``robot``: a point mass, unicycle or car; ``maneuvers``: the family E (default: the robot's, :class:`BrakingManeuvers`
+    or :class:`TurningBrakes`); ``substeps``, ``margin`` [m],
     ``compiled``: as for :class:`ICSChecker`; the other keywords as for :class:`Scheme`. Raises
     :class:`InvalidInputError` for a bad parameter."""
 
     name = "ICS-AVOID"
 
-    def __init__(self, robot: PointMass, maneuvers: BrakingManeuvers | None = None, *,
+    def __init__(self, robot: "PointMass | HeadingModel", maneuvers: "BrakingManeuvers | TurningBrakes | None" = None, *,
                  substeps: int = 4, margin: float = DEFAULT_MARGIN, compiled: bool = True, notion: str = "ics", **kw):
         super().__init__(robot, **kw)
         # notion "passive": next states need only be passively safe (docs/contract.md §12.2)
@@ -82,8 +83,7 @@ class ICSAvoid(Scheme):
             return self._fallback(s, kernel, world, len(cands), evaluated, ks)
         # the same scan in Python (a world the compiled engine cannot take)
         tc = checker.transitions_clearance(s, cands, world)
-        v1 = s[2:][None, :] + cands * robot.dt
-        speed_ok = np.hypot(*v1.T) <= (np.inf if robot.v_max is None else robot.v_max * (1 + 1e-9))
+        speed_ok = next_speeds(robot, s, cands) <= (np.inf if robot.v_max is None else robot.v_max * (1 + 1e-9))
         valid = (tc > checker.margin) & speed_ok
         evaluated = 0
         for i in map(int, np.nonzero(valid)[0]):

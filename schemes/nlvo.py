@@ -27,11 +27,11 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from safety import PointMass, WorldModel
+from safety import HeadingModel, PointMass, WorldModel
 from safety import _validate as V
 from safety.checker import DEFAULT_MARGIN
 
-from .base import Decision, Scheme
+from .base import Decision, Scheme, next_velocities
 
 __all__ = ["NLVO"]
 
@@ -48,7 +48,7 @@ class NLVO(Scheme):
 
     name = "NLVO"
 
-    def __init__(self, robot: PointMass, t_horizon: float = 5.0, *, step: float | None = None,
+    def __init__(self, robot: "PointMass | HeadingModel", t_horizon: float = 5.0, *, step: float | None = None,
                  margin: float = DEFAULT_MARGIN, compiled: bool = True, **kw):
         super().__init__(robot, **kw)
         self.t_horizon = V.real("t_horizon", t_horizon, positive=True)
@@ -68,11 +68,21 @@ class NLVO(Scheme):
         n = max(1, math.ceil(self.t_horizon / self.h - 1e-9))
         return np.minimum(np.arange(n + 1) * self.h, self.t_horizon)
 
+    def _starts(self, state: np.ndarray) -> np.ndarray:
+        """The centres (D, 2) of the robot's disks now (one for the point mass): each moves at the
+        candidate velocity (a velocity obstacle translates the robot)."""
+        if isinstance(self.robot, HeadingModel):
+            return self.robot.footprint(np.array([state[0]]), np.array([state[1]]), np.array([state[2]]))[0]
+        return state[None, :2]
+
     def _check(self, state: np.ndarray, velocities: np.ndarray, world: WorldModel) -> tuple[np.ndarray, np.ndarray]:
-        """(clearance bounds, earliest time each bound fails or inf)."""
+        """(clearance bounds, earliest time each bound fails or inf), over every disk."""
+        out = [self._check_from(p, velocities, world) for p in self._starts(state)]
+        return np.minimum.reduce([c for c, _ in out]), np.minimum.reduce([f for _, f in out])
+
+    def _check_from(self, p: np.ndarray, velocities: np.ndarray, world: WorldModel) -> tuple[np.ndarray, np.ndarray]:
         t = self._times()
         hs = np.diff(t)
-        p = state[:2]
         pos = p[None, None, :] + velocities[:, None, :] * t[None, :, None]          # (C, G, 2)
         speed = np.hypot(*velocities.T)                                               # (C,)
         clr = np.full(len(velocities), np.inf)
@@ -111,8 +121,9 @@ class NLVO(Scheme):
         within ``t_H`` comes latest. ``clearance``: that bound [m]."""
         s, g = self._inputs(state, goal, world)
         cands = self.ordered(s, g)
-        vel = s[2:][None, :] + cands * self.robot.dt
-        if self.compiled:
+        vel = next_velocities(self.robot, s, cands)
+        starts = self._starts(s)
+        if self.compiled and len(starts) == 1:
             from ._kernels import nlvo_scan
             t = self._times()
             r = self.robot.radius
@@ -120,7 +131,7 @@ class NLVO(Scheme):
             wsa = np.array([ws.xmin, ws.ymin, ws.xmax, ws.ymax]) if ws is not None else np.zeros(4)
             w = np.array([o.speed_bound for o in world.obstacles], dtype=float)
             R = np.array([r + o.radius_at(self.t_horizon) for o in world.obstacles], dtype=float)
-            i, clr = nlvo_scan(np.ascontiguousarray(s[:2]), np.ascontiguousarray(vel), t, world.centres(t), w, R,
+            i, clr = nlvo_scan(np.ascontiguousarray(starts[0]), np.ascontiguousarray(vel), t, world.centres(t), w, R,
                                ws is not None, wsa, r, self.margin)
             if i >= 0:
                 return Decision(cands[i].copy(), True, len(cands), int(i) + 1, float(clr))

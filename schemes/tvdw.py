@@ -21,8 +21,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from safety import BrakingManeuvers, ICSChecker, PointMass, WorldModel
+from safety import BrakingManeuvers, HeadingModel, ICSChecker, PointMass, TurningBrakes, WorldModel
 from safety.maneuvers import integrate
+from safety.turning import plan_rows
 
 from .base import Decision, Scheme
 
@@ -39,9 +40,10 @@ class TVDW(Scheme):
 
     name = "TVDW"
 
-    def __init__(self, robot: PointMass, *, substeps: int = 4, compiled: bool = True, **kw):
+    def __init__(self, robot: "PointMass | HeadingModel", *, substeps: int = 4, compiled: bool = True, **kw):
         super().__init__(robot, **kw)
-        self.checker = ICSChecker(robot, BrakingManeuvers(1, 0), substeps=substeps, compiled=compiled)
+        fam = TurningBrakes(1, 0) if isinstance(robot, HeadingModel) else BrakingManeuvers(1, 0)
+        self.checker = ICSChecker(robot, fam, substeps=substeps, compiled=compiled)
 
     def decide(self, state: ArrayLike, goal: ArrayLike, world: WorldModel) -> Decision:
         """See :meth:`Scheme.decide`. Admissible: the path "``u`` for one period, then brake to
@@ -50,7 +52,12 @@ class TVDW(Scheme):
         s, g = self._inputs(state, goal, world)
         cands = self.ordered(s, g)
         robot, checker = self.robot, self.checker
-        if checker.compiled:
+        if checker.body:
+            # a unicycle or car: the candidate for one period, then brake holding its second control
+            # (the arc of the dynamic window) to rest
+            checker._in_range(s)
+            plan = plan_rows(robot, s, cands[:, 1].copy(), np.zeros(len(cands), dtype=int), first=cands)  # type: ignore[arg-type]
+        elif checker.compiled:
             from ._kernels import tvdw_scan
             checker._in_range(s)          # the valid range, as every check of the library
             adt = robot.a_max * robot.dt
@@ -63,7 +70,8 @@ class TVDW(Scheme):
                                       rho, has_ws, wsa)
                 if i >= 0:
                     return Decision(cands[i].copy(), True, len(cands), int(n), float(clr))
-        plan = integrate(self.robot, s, cands, np.ones(len(cands), dtype=int))
+        if not checker.body:
+            plan = integrate(self.robot, s, cands, np.ones(len(cands), dtype=int))  # type: ignore[arg-type]
         clr = self.checker.plan_clearances(plan, world, rest=False)
         ok = np.nonzero(clr > self.checker.margin)[0]
         if len(ok):

@@ -1,0 +1,348 @@
+"""Compiled engine of the heading models (numba): the meaning of :mod:`safety._bodies`, one maneuver
+at a time, with early exit at the first failing interval (docs/contract.md §13).
+
+Each model brings its compiled flow: :func:`adv_unicycle` (the closed form of
+:mod:`safety.unicycle`) and :func:`adv_car` (the Simpson quadrature of :mod:`safety.bicycle`, same
+panels and order); :func:`advance` dispatches on the model's number (:data:`MODEL_IDS`). Everything
+else - maneuvers, samples, bounds, broad phase, rest phase, walls - sees only centres and speed
+bounds. The states agree with the vectorised step to an ulp or two (``sin``/``cos`` of two libraries);
+the verdicts are tested against the reference checker (tests/test_models_reference.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ._kernel import _rest_clearance, norm
+
+#: model numbers of the compiled flows
+MODEL_IDS = {"unicycle": 0, "car": 1}
+REST_SNAP = 1e-12
+PANELS = 8
+_SERIES = 12
+
+
+@njit(cache=True, fastmath=False)
+def e1e2(z):
+    """(Re E1, Im E1, Re E2, Im E2) as :func:`safety.unicycle.e1e2`."""
+    if abs(z) < 0.5:
+        c1 = 0.0
+        s1 = 0.0
+        c2 = 0.0
+        s2 = 0.0
+        term = 1.0
+        for k in range(2 * _SERIES):
+            sign = -1.0 if (k // 2) % 2 else 1.0
+            if k % 2 == 0:
+                c1 += sign * term / (k + 1)
+                c2 += sign * term / (k + 2)
+            else:
+                s1 += sign * term / (k + 1)
+                s2 += sign * term / (k + 2)
+            term = term * z / (k + 1)
+            if abs(term) < 1e-17 * abs(c1):     # the rest of the series is below an ulp
+                break
+        return c1, s1, c2, s2
+    sz = math.sin(z)
+    cz = math.cos(z)
+    return sz / z, (1.0 - cz) / z, (cz + z * sz - 1.0) / (z * z), (sz - z * cz) / (z * z)
+
+
+@njit(cache=True, fastmath=False)
+def adv_unicycle(x, y, th, v, a, c, tau):
+    stop = v / -a if a < 0.0 else np.inf
+    t = min(tau, stop)
+    c1, s1, c2, s2 = e1e2(c * t)
+    re = v * c1 + a * t * c2
+    im = v * s1 + a * t * s2
+    ct = math.cos(th)
+    st = math.sin(th)
+    v2 = 0.0 if tau >= stop else max(v + a * tau, 0.0)
+    return x + t * (ct * re - st * im), y + t * (st * re + ct * im), th + c * tau, v2
+
+
+@njit(cache=True, fastmath=False)
+def car_piece(v, a, c, L, th, ta, tb, q):
+    """``int_ta^tb v(t) (cos, sin) theta(t) dt`` by composite Simpson with ``q`` panels, the car's flow
+    from a period start ``(th, v)`` under ``(a, c)``, the speed saturating at 0 (the integrand is 0
+    after the stop, so the interval is clipped there)."""
+    k = math.tan(c) / L
+    stop = v / -a if a < 0.0 else np.inf
+    tb = min(tb, stop)
+    if not tb > ta:
+        return 0.0, 0.0
+    n = 2 * q
+    sx = 0.0
+    sy = 0.0
+    span = tb - ta
+    for j in range(n + 1):
+        s = ta + span * (j / n)
+        wq = 1.0 if (j == 0 or j == n) else (4.0 if j % 2 == 1 else 2.0)
+        vs = v + a * s
+        ths = th + k * (v * s + 0.5 * a * s * s)
+        sx = sx + wq * (vs * math.cos(ths))
+        sy = sy + wq * (vs * math.sin(ths))
+    w = span / (3.0 * n)
+    return w * sx, w * sy
+
+
+@njit(cache=True, fastmath=False)
+def adv_car(x, y, th, v, a, c, tau, L, panels=PANELS):
+    """The car's state ``tau`` into a period (:meth:`safety.Bicycle.advance`); ``panels = 0`` skips the
+    position (heading and speed only)."""
+    k = math.tan(c) / L
+    stop = v / -a if a < 0.0 else np.inf
+    t = min(tau, stop)
+    if panels == 0:
+        v2 = 0.0 if tau >= stop else max(v + a * tau, 0.0)
+        return x, y, th + k * (v * t + 0.5 * a * t * t), v2
+    n = 2 * PANELS
+    sx = 0.0
+    sy = 0.0
+    for q in range(n + 1):
+        s = t * (q / n)
+        wq = 1.0 if (q == 0 or q == n) else (4.0 if q % 2 == 1 else 2.0)
+        vs = v + a * s
+        ths = th + k * (v * s + 0.5 * a * s * s)
+        sx = sx + wq * (vs * math.cos(ths))
+        sy = sy + wq * (vs * math.sin(ths))
+    w = t / (6.0 * PANELS)
+    v2 = 0.0 if tau >= stop else max(v + a * tau, 0.0)
+    return x + w * sx, y + w * sy, th + k * (v * t + 0.5 * a * t * t), v2
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def advance(model, L, x, y, th, v, a, c, tau):
+    if model == 0:
+        return adv_unicycle(x, y, th, v, a, c, tau)
+    return adv_car(x, y, th, v, a, c, tau, L)
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def rate(model, L, v, c):
+    if model == 0:
+        return abs(c)
+    return abs(v * (math.tan(c) / L))
+
+
+@njit(cache=True, fastmath=False)
+def path(model, L, amax, dt, m, offs, x, y, th, v, first_a, first_c, has_first, c, k, X, SP, live_n):
+    """Integrate one path - ``(first_a, first_c)`` for a period if ``has_first``, then ``k`` cruise
+    periods ``(0, c)``, then the brake ``(-min(amax, v/dt), c)`` to rest - and sample it: ``X[g, d]``
+    the centre of disk ``d`` at ``t_g = g h``, ``SP[g, d]`` its speed bound on ``[t_g, t_g+1]``.
+    Returns (number of moving periods P, the stop state)."""
+    h = dt / m
+    D = offs.shape[0]
+    q = max(1, -(-PANELS // m))          # Simpson panels per substep: at least PANELS per period
+    P = 0
+    g = 0
+    while True:
+        if has_first and P == 0:
+            a = first_a
+            cc = first_c
+            last = False
+        else:
+            kk = k + (1 if has_first else 0)
+            if P < kk:
+                a = 0.0
+                cc = c
+                last = False
+            elif v > 0.0:
+                a = -min(amax, v / dt)
+                cc = c
+                last = v <= amax * dt
+            else:
+                break
+        if g + m + 1 > X.shape[0]:
+            return -1, x, y, th, v          # the caller sized X too small (never with its bound)
+        vs_prev = v
+        cx, cy = x, y               # the car: positions accumulated substep by substep (same panels)
+        for i in range(m):
+            tau = i * h
+            if i == 0:
+                xs, ys, ts_, vv = x, y, th, v
+            elif model == 1:
+                dx, dy = car_piece(v, a, cc, L, th, (i - 1) * h, tau, q)
+                cx += dx
+                cy += dy
+                _, _, ts_, vv = adv_car(x, y, th, v, a, cc, tau, L, 0)
+                xs, ys = cx, cy
+            else:
+                xs, ys, ts_, vv = advance(model, L, x, y, th, v, a, cc, tau)
+            for d in range(D):
+                X[g, d, 0] = xs + offs[d] * math.cos(ts_)
+                X[g, d, 1] = ys + offs[d] * math.sin(ts_)
+            if i > 0:
+                vhi = max(vs_prev, vv)
+                r = rate(model, L, vhi, cc)
+                for d in range(D):
+                    SP[g - 1, d] = vhi + r * abs(offs[d])
+            vs_prev = vv
+            g += 1
+        if model == 1:
+            dx, dy = car_piece(v, a, cc, L, th, (m - 1) * h, dt, q)
+            _, _, th2, v2 = adv_car(x, y, th, v, a, cc, dt, L, 0)
+            x2, y2 = cx + dx, cy + dy
+        else:
+            x2, y2, th2, v2 = advance(model, L, x, y, th, v, a, cc, dt)
+        if v2 <= REST_SNAP * (v + abs(a) * dt):
+            v2 = 0.0
+        if last:
+            v2 = 0.0
+        vhi = max(vs_prev, v2)
+        r = rate(model, L, vhi, cc)
+        for d in range(D):
+            SP[g - 1, d] = vhi + r * abs(offs[d])
+        x, y, th, v = x2, y2, th2, v2
+        P += 1
+    for d in range(D):
+        X[g, d, 0] = x + offs[d] * math.cos(th)
+        X[g, d, 1] = y + offs[d] * math.sin(th)
+    live_n[0] = g
+    return P, x, y, th, v
+
+
+@njit(cache=True, fastmath=False)
+def _bounds(X, SP, G, h, B, g0, w, R, rho, act, nact, margin, stop_early, fails):
+    """Least moving-phase bound over the live intervals ``0 .. G-2`` and the active obstacles; with
+    ``stop_early`` it returns as soon as one is ``<= margin``. ``fails[0]`` gets the first failing
+    interval (in time order) or -1."""
+    D = X.shape[1]
+    best = np.inf
+    fails[0] = -1
+    for g in range(G - 1):
+        for jj in range(nact):
+            i = act[jj]
+            for d in range(D):
+                d0 = norm(X[g, d, 0] - B[i, g0 + g, 0], X[g, d, 1] - B[i, g0 + g, 1]) - rho[i, g0 + g]
+                d1 = norm(X[g + 1, d, 0] - B[i, g0 + g + 1, 0], X[g + 1, d, 1] - B[i, g0 + g + 1, 1]) - rho[i, g0 + g + 1]
+                b = 0.5 * (d0 + d1 - (SP[g, d] + w[i]) * h) - R[i]
+                if b < best:
+                    best = b
+                if b <= margin:
+                    if fails[0] < 0:
+                        fails[0] = g
+                    if stop_early:
+                        return best
+    return best
+
+
+@njit(cache=True, fastmath=False)
+def _walls(X, SP, G, h, rad, ws, stop_early, margin, fails):
+    D = X.shape[1]
+    best = np.inf
+    fails[0] = -1
+    for g in range(G - 1):
+        for d in range(D):
+            lx = 0.5 * (X[g, d, 0] + X[g + 1, d, 0] - SP[g, d] * h)
+            ly = 0.5 * (X[g, d, 1] + X[g + 1, d, 1] - SP[g, d] * h)
+            hx = 0.5 * (X[g, d, 0] + X[g + 1, d, 0] + SP[g, d] * h)
+            hy = 0.5 * (X[g, d, 1] + X[g + 1, d, 1] + SP[g, d] * h)
+            b = min(lx - rad - ws[0], ly - rad - ws[1], ws[2] - hx - rad, ws[3] - hy - rad)
+            if b < best:
+                best = b
+            if b <= margin:
+                if fails[0] < 0:
+                    fails[0] = g
+                if stop_early:
+                    return best
+    for d in range(D):        # the resting centres, exactly
+        px = X[G - 1, d, 0]
+        py = X[G - 1, d, 1]
+        b = min(px - rad - ws[0], py - rad - ws[1], ws[2] - px - rad, ws[3] - py - rad)
+        if b < best:
+            best = b
+    return best
+
+
+@njit(cache=True, fastmath=False)
+def body_check(model, L, offs, rad, amax, dt, m, margin, state, rates, ks, B, g0, Gcap, t0, w, R, rho, Rr,
+               has_ws, ws, eps_pp, latest, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
+               seg_ta, seg_tb, seg_a, seg_b):
+    """Return (index of the first certified maneuver in the given order or -1, its clearance, maneuvers
+    evaluated, latest first-failure time over them with ``latest``) for ``state`` at model time ``t0``
+    (grid column ``g0``). Maneuver ``n`` turns at ``rates[n]`` after ``ks[n]`` cruise periods.
+    ``eps_pp``: the model's position error per period at this state's speed (0: closed form)."""
+    h = dt / m
+    N = R.shape[0]
+    D = offs.shape[0]
+    x0, y0, th0, v0 = state[0], state[1], state[2], state[3]
+    kmax = 0
+    cmax = 0.0
+    for n in range(ks.shape[0]):
+        kmax = max(kmax, ks[n])
+        cmax = max(cmax, abs(rates[n]))
+    Pmax = kmax + int(math.ceil(v0 / (amax * dt))) + 2
+    Gmax = min(Pmax * m + 1, Gcap)
+    X = np.empty((Pmax * m + m + 1, D, 2))
+    SP = np.zeros((Pmax * m + m + 1, D))
+    live_n = np.zeros(1, np.int64)
+    fails = np.full(1, -1)
+    # broad phase (T8 for bodies): every disk stays within omax + v0 t of the reference point p0
+    omax = 0.0
+    for d in range(D):
+        omax = max(omax, abs(offs[d]))
+    S = v0 + rate(model, L, v0, cmax) * omax
+    Dmax = omax + v0 * (kmax * dt) + v0 * v0 / (2.0 * amax) + v0 * dt
+    act = np.empty(N, np.int64)
+    nact = 0
+    low = np.inf
+    eps_max = (Pmax + 1) * eps_pp
+    for i in range(N):
+        lb = np.inf
+        e_prev = norm(B[i, g0, 0] - x0, B[i, g0, 1] - y0) - rho[i, g0] - omax
+        for g in range(1, Gmax):
+            e = norm(B[i, g0 + g, 0] - x0, B[i, g0 + g, 1] - y0) - rho[i, g0 + g] - min(omax + v0 * (g * h), Dmax)
+            b = 0.5 * (e_prev + e - (S + w[i]) * h) - R[i]
+            e_prev = e
+            if b < lb:
+                lb = b
+                if lb <= margin + eps_max:
+                    break
+        if Gmax <= 1:
+            lb = -np.inf
+        if lb > margin + eps_max:
+            low = min(low, lb)
+        else:
+            act[nact] = i
+            nact += 1
+    late = -np.inf
+    for n in range(ks.shape[0]):
+        P, xs, ys, ths, vs = path(model, L, amax, dt, m, offs, x0, y0, th0, v0, 0.0, 0.0, False, rates[n], ks[n],
+                                  X, SP, live_n)
+        if P < 0:
+            return -2, 0.0, n, late
+        G = P * m + 1
+        eps = (P + 1) * eps_pp
+        t_stop = t0 + P * dt
+        # the rest phase first (exact trace distances), every disk
+        rest = np.inf
+        for d in range(D):
+            c = _rest_clearance(X[G - 1, d, 0], X[G - 1, d, 1], t_stop, Rr, margin + eps, ray_t, ray_o, ray_v, ray_dir,
+                                seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+            rest = min(rest, c)
+        clr = min(rest, low) - eps
+        t_fail = np.inf
+        if not latest and not clr > margin:
+            continue
+        mb = _bounds(X, SP, G, h, B, g0, w, R, rho, act, nact, margin + eps, not latest, fails)
+        if fails[0] >= 0:
+            t_fail = t0 + fails[0] * h
+        clr = min(clr, mb - eps)
+        if has_ws and (latest or clr > margin):
+            wb = _walls(X, SP, G, h, rad, ws, not latest, margin + eps, fails)
+            if fails[0] >= 0:
+                t_fail = min(t_fail, t0 + fails[0] * h)
+            elif wb - eps <= margin:
+                t_fail = min(t_fail, t_stop)
+            clr = min(clr, wb - eps)
+        if t_fail == np.inf and not clr > margin:
+            t_fail = t_stop          # only the rest phase fails
+        if clr > margin:
+            return n, clr, n + 1, np.inf
+        if t_fail > late:
+            late = t_fail
+    return -1, -np.inf, ks.shape[0], late
