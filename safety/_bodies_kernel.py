@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._kernel import _rest_clearance, norm
+from ._kernel import _rest_clearance, _rest_fails, norm
 
 #: model numbers of the compiled flows
 MODEL_IDS = {"unicycle": 0, "car": 1}
@@ -129,7 +129,7 @@ def rate(model, L, v, c):
 
 
 @njit(cache=True, fastmath=False)
-def path(model, L, amax, dt, m, offs, x, y, th, v, first_a, first_c, has_first, c, k, X, SP, live_n):
+def path(model, L, amax, dt, m, offs, x, y, th, v, first_a, first_c, has_first, c, k, X, SP, live_n, max_periods=-1):
     """Integrate one path - ``(first_a, first_c)`` for a period if ``has_first``, then ``k`` cruise
     periods ``(0, c)``, then the brake ``(-min(amax, v/dt), c)`` to rest - and sample it: ``X[g, d]``
     the centre of disk ``d`` at ``t_g = g h``, ``SP[g, d]`` its speed bound on ``[t_g, t_g+1]``.
@@ -140,6 +140,8 @@ def path(model, L, amax, dt, m, offs, x, y, th, v, first_a, first_c, has_first, 
     P = 0
     g = 0
     while True:
+        if P == max_periods:
+            break
         if has_first and P == 0:
             a = first_a
             cc = first_c
@@ -259,6 +261,25 @@ def _walls(X, SP, G, h, rad, ws, stop_early, margin, fails):
 
 
 @njit(cache=True, fastmath=False)
+def _rest_phase(X, G, D, t_stop, Rr, margin, hot, latest, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
+                box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b):
+    """Least rest clearance of the resting centres ``X[G-1, d]`` (T2); for a verdict (not ``latest``) it
+    stops at the first obstacle at or below ``margin``, the last one that failed tried first."""
+    rest = np.inf
+    for d in range(D):
+        if latest:
+            c = _rest_clearance(X[G - 1, d, 0], X[G - 1, d, 1], t_stop, Rr, margin, ray_t, ray_o, ray_v,
+                                ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+        else:
+            bad, c = _rest_fails(X[G - 1, d, 0], X[G - 1, d, 1], t_stop, Rr, margin, hot, ray_t, ray_o, ray_v,
+                                 ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+        rest = min(rest, c)
+        if not rest > margin and not latest:
+            break
+    return rest
+
+
+@njit(cache=True, fastmath=False)
 def body_check(model, L, offs, rad, amax, dt, m, margin, state, rates, ks, B, g0, Gcap, t0, w, R, rho, Rr,
                has_ws, ws, eps_pp, latest, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
                seg_ta, seg_tb, seg_a, seg_b):
@@ -310,6 +331,10 @@ def body_check(model, L, offs, rad, amax, dt, m, margin, state, rates, ks, B, g0
             act[nact] = i
             nact += 1
     late = -np.inf
+    hot = np.full(1, -1)
+    prev = np.full((D, 2), np.nan)
+    prevP = -1
+    prev_rest = np.inf
     for n in range(ks.shape[0]):
         P, xs, ys, ths, vs = path(model, L, amax, dt, m, offs, x0, y0, th0, v0, 0.0, 0.0, False, rates[n], ks[n],
                                   X, SP, live_n)
@@ -318,12 +343,22 @@ def body_check(model, L, offs, rad, amax, dt, m, margin, state, rates, ks, B, g0
         G = P * m + 1
         eps = (P + 1) * eps_pp
         t_stop = t0 + P * dt
-        # the rest phase first (exact trace distances), every disk
-        rest = np.inf
+        # the rest phase first (exact trace distances), every disk; maneuvers resting at the very same
+        # place at the same time (every maneuver of a robot at rest) share one evaluation
+        same = n > 0 and P == prevP
         for d in range(D):
-            c = _rest_clearance(X[G - 1, d, 0], X[G - 1, d, 1], t_stop, Rr, margin + eps, ray_t, ray_o, ray_v, ray_dir,
-                                seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
-            rest = min(rest, c)
+            if not (X[G - 1, d, 0] == prev[d, 0] and X[G - 1, d, 1] == prev[d, 1]):
+                same = False
+        if same:
+            rest = prev_rest
+        else:
+            rest = _rest_phase(X, G, D, t_stop, Rr, margin + eps, hot, latest, ray_t, ray_o, ray_v, ray_dir,
+                               seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+            for d in range(D):
+                prev[d, 0] = X[G - 1, d, 0]
+                prev[d, 1] = X[G - 1, d, 1]
+            prevP = P
+            prev_rest = rest
         clr = min(rest, low) - eps
         t_fail = np.inf
         if not latest and not clr > margin:
@@ -346,3 +381,54 @@ def body_check(model, L, offs, rad, amax, dt, m, margin, state, rates, ks, B, g0
         if t_fail > late:
             late = t_fail
     return -1, -np.inf, ks.shape[0], late
+
+
+@njit(cache=True, fastmath=False)
+def body_first_admissible(model, L, offs, rad, amax, dt, vcap, m, margin, state, controls, still, rates, ks, B, Gcap,
+                          w, w1, R, rho, Rr, has_ws, ws, eps_pp, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
+                          box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b):
+    """ICS-AVOID's scan for a unicycle or car: the first control (in order) whose next speed is within
+    ``vcap``, whose transition is certified (one period, every disk, the obstacles' speed bounds from
+    0; ``still[c]`` a larger exact value for a robot staying at rest) and whose next state passes
+    :func:`body_check` at model time ``dt``. Returns (index or -1, index of the witness in the order,
+    its clearance, the transition's clearance, next states checked)."""
+    h = dt / m
+    D = offs.shape[0]
+    N = R.shape[0]
+    X = np.empty((m + 2, D, 2))
+    SP = np.zeros((m + 2, D))
+    live_n = np.zeros(1, np.int64)
+    fails = np.full(1, -1)
+    act = np.arange(N)
+    x0, y0, th0, v0 = state[0], state[1], state[2], state[3]
+    nxt = np.empty(4)
+    checked = 0
+    for ci in range(controls.shape[0]):
+        a = controls[ci, 0]
+        c = controls[ci, 1]
+        v_end = v0 + a * dt
+        if v_end > vcap:
+            continue
+        P, x1, y1, th1, v1 = path(model, L, amax, dt, m, offs, x0, y0, th0, v0, a, c, True, c, 0, X, SP, live_n, 1)
+        G = m + 1
+        eps = 2.0 * eps_pp
+        tc = _bounds(X, SP, G, h, B, 0, w, R, rho, act, N, margin + eps, True, fails) - eps
+        if has_ws and tc > margin:
+            tc = min(tc, _walls(X, SP, G, h, rad, ws, True, margin + eps, fails) - eps)
+        if still[ci] > tc:
+            tc = still[ci]
+        if not tc > margin:
+            continue
+        nxt[0] = x1
+        nxt[1] = y1
+        nxt[2] = th1
+        nxt[3] = v1
+        checked += 1
+        idx, clr, n, late = body_check(model, L, offs, rad, amax, dt, m, margin, nxt, rates, ks, B, m, Gcap - m, dt,
+                                       w1, R, rho, Rr, has_ws, ws, eps_pp, False, ray_t, ray_o, ray_v, ray_dir,
+                                       seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+        if idx == -2:
+            return -2, -1, 0.0, 0.0, checked
+        if idx >= 0:
+            return ci, idx, clr, tc, checked
+    return -1, -1, -np.inf, -np.inf, checked

@@ -487,8 +487,10 @@ class ICSChecker:
 
         ``scores``: NaN where wanted; when none is admissible those entries hold the value
         :meth:`latest_collision` ranks by (computed during the scan, no second pass)."""
-        if not self.compiled or self.body:
+        if not self.compiled:
             return None
+        if self.body:
+            return self._body_first_admissible(state, controls, world, hint)
         self._needs_rest(world)
         self._in_range(state)
         robot = self.robot
@@ -771,6 +773,39 @@ class ICSChecker:
             return Verdict(True, None, float("-inf"), int(n))
         return Verdict(False, (int(ids[idx, 0]), int(ids[idx, 1])), float(clr), int(n))
 
+    def _body_first_admissible(self, state: np.ndarray, controls: np.ndarray, world: WorldModel, hint):
+        """:meth:`first_admissible` for a unicycle or car, compiled (:func:`safety._bodies_kernel.body_first_admissible`)."""
+        from . import _bodies_kernel as BK
+        self._needs_rest(world)
+        self._in_range(state)
+        robot = self.robot
+        v1 = np.maximum(state[3] + controls[:, 0] * robot.dt, 0.0)
+        periods = self._periods(float(max(state[3], v1.max())))
+        if not (periods <= LIM.MAX_PERIODS and periods * robot.dt <= LIM.MAX_HORIZON):
+            self._in_range(np.array([state[0], state[1], state[2], float(v1.max())]))
+        cw = self._compiled_world(world, periods + 1)
+        if cw is None:
+            return None
+        B, w, R, rho, Rr, has_ws, wsa, trace = cw
+        still = np.full(controls.shape[0], -np.inf)
+        if float(state[3]) == 0.0:
+            rest = controls[:, 0] <= 0.0
+            if rest.any():
+                still[rest] = self._body_transitions(state, controls[rest][:1], world)[0]
+        ids, rates, ks = self._body_order(hint)
+        vcap = robot.v_max * (1.0 + 1e-9)
+        eps_pp = robot.error_per_period(float(max(state[3], v1.max())))
+        c, oi, clr, tc, n = BK.body_first_admissible(
+            BK.MODEL_IDS[robot.kind], float(getattr(robot, "wheelbase", 1.0)), np.asarray(robot.offsets, float),
+            robot.radius, robot.a_max, robot.dt, vcap, self.substeps, self.margin, np.asarray(state, float),
+            np.ascontiguousarray(controls, float), still, rates, ks, B, B.shape[1], w, _speeds_from(world, robot.dt),
+            R, rho, Rr, has_ws, wsa, eps_pp, *trace)
+        if c == -2:  # pragma: no cover - buffers sized by the same bound
+            return None
+        if c < 0:
+            return -1, None, float("-inf"), int(n)
+        return int(c), Verdict(False, (int(ids[oi, 0]), int(ids[oi, 1])), float(clr), int(oi) + 1), float(tc), int(n)
+
     def _body_transitions(self, state: np.ndarray, controls: np.ndarray, world: WorldModel) -> np.ndarray:
         """Transition clearances of a heading model: one period of each control (the moving-phase
         bound); a robot at rest that stays at rest (``v = 0``, ``a <= 0``: no disk moves) gets at
@@ -803,12 +838,18 @@ class ICSChecker:
         one = ManeuverPlan(ids=np.zeros((C, 2), int), starts=np.stack([st, nxt]), controls=controls[None],
                            n_periods=np.ones(C, int), admitted=np.ones(C, bool), stops=nxt[:, :2])
         t_tr = self.failure_times(one, world, rest=False)
-        ids = np.array(fam.maneuvers, dtype=int)
-        K = len(ids)
-        rates = fam.rates(robot)[ids[:, 0]]  # type: ignore[union-attr, arg-type]
-        rows = plan_rows(robot, np.repeat(nxt, K, axis=0), np.tile(rates, C), np.tile(ids[:, 1], C))  # type: ignore[arg-type]
-        frame = self._frame(world, int(rows.n_periods.max()) + 1, 1)
-        late = _bodies.failure_times(self, rows, world, frame).reshape(C, K).max(axis=1)
+        late = None
+        if self.compiled:
+            got = [self._check_body_compiled(st, world, None, 1, latest=True) for st in nxt]
+            if all(g is not None for g in got):
+                late = np.array(got, float)
+        if late is None:
+            ids = np.array(fam.maneuvers, dtype=int)
+            K = len(ids)
+            rates = fam.rates(robot)[ids[:, 0]]
+            rows = plan_rows(robot, np.repeat(nxt, K, axis=0), np.tile(rates, C), np.tile(ids[:, 1], C))
+            frame = self._frame(world, int(rows.n_periods.max()) + 1, 1)
+            late = _bodies.failure_times(self, rows, world, frame).reshape(C, K).max(axis=1)
         score = np.where(np.isinf(t_tr), robot.dt + late, t_tr)
         clr = self.transitions_clearance(state, controls, world)
         return int(np.lexsort((np.arange(C), -clr, -score))[0])
