@@ -7,6 +7,9 @@
   (t_F = 5 s), median and p99;
 * the safety filter's latency on such states, for a nominal that is admissible
   and for one that must be corrected;
+* one ICS check for each robot model (point mass, unicycle, car; docs/contract.md §13) on the same
+  worlds and positions (a unicycle or car state takes the point mass's heading and speed), with the
+  ratio to the point mass;
 * ICS-AVOID among recorded people (UCY students03, ~40-60 present, docs/contract.md §15): the
   time of building the tracker model (t_F = 0, growth) plus deciding, per period of a closed
   loop, for both notions.
@@ -77,6 +80,26 @@ def ics_check_figures(config: BenchmarkConfig, world: S.WorldModel, states, ref_
             "fast_us_median_same_states": 1e6 * float(fast_same), "speedup_median": float(np.median(tr) / fast_same),
             "verdicts_agree": int(agree), "ics_share": ics / len(states),
             "numpy_us_median": 1e6 * float(np.median(tv)), "compiled_over_numpy": float(np.median(tv) / np.median(tf))}
+
+
+def model_figures(world: S.WorldModel, states, passes: int = 3) -> dict:
+    """The fast ICS check of each robot model of the benchmark (``--robot``) on the same states: the point
+    mass's ``(x, y, vx, vy)``, the unicycle's and the car's ``(x, y, atan2(vy, vx), |v|)``; median, p99,
+    the ICS_E share, and the ratio of the medians to the point mass's (the paper's robot)."""
+    out: dict = {}
+    base = None
+    for model in ("point", "unicycle", "car"):
+        robot = BenchmarkConfig(robot_model=model).robot()
+        chk = S.ICSChecker(robot)
+        sts = states if model == "point" else [np.array([s[0], s[1], np.arctan2(s[3], s[2]), np.hypot(s[2], s[3])])
+                                                for s in states]
+        chk.check(sts[0], world)                           # compile (or load the cached machine code)
+        t = _timed(lambda s: chk.check(s, world), sts, passes)
+        med = float(np.median(t))
+        base = med if base is None else base
+        out[model] = {"us_median": 1e6 * med, "us_p99": 1e6 * float(np.percentile(t, 99)),
+                      "ics_share": sum(chk.check(s, world).is_ics for s in sts) / len(sts), "over_point": med / base}
+    return out
 
 
 def scaling_figures(seed: int, steps: int) -> dict:
@@ -211,7 +234,9 @@ def main(argv=None) -> int:
     # (2) the benchmark's t_F = 5 s world model
     sc = make_scenario(cfg, a.seed)
     bw = world_model(sc.truth(30.0), 5.0)
-    res["benchmark_tf5"] = ics_check_figures(cfg, bw, _states_near(bw, a.states, rng, vmax), a.reference_states)
+    bstates = _states_near(bw, a.states, rng, vmax)
+    res["benchmark_tf5"] = ics_check_figures(cfg, bw, bstates, a.reference_states)
+    res["models_tf5"] = model_figures(bw, bstates)
     res["decisions_tf5"] = decision_figures(cfg, a.seed, 5.0, a.steps, ("TVDW", "NLVO", "ICS-AVOID"))
     res["filter_tf5"] = filter_figures(cfg, a.seed, 5.0, a.steps // 2)
     if a.scaling_steps > 0:
@@ -226,6 +251,12 @@ def main(argv=None) -> int:
         print(f"| {k} | {r['fast_us_median']:.0f} | {r['fast_us_p99']:.0f} | {r['numpy_us_median']:.0f} | "
               f"{r['reference_us_median']:.0f} | {r['speedup_median']:.1f}x | {r['verdicts_agree']}/{r['reference_states']} "
               f"| {r['ics_share']:.1%} |")
+    print()
+    print("| ICS check by robot model (benchmark t_F = 5 s world, same positions) | median (us) | p99 (us) "
+          "| ICS_E share | median / point mass |")
+    print("|---|---|---|---|---|")
+    for k, r in res["models_tf5"].items():
+        print(f"| {k} | {r['us_median']:.0f} | {r['us_p99']:.0f} | {r['ics_share']:.1%} | {r['over_point']:.2f}x |")
     print()
     print("| decision (t_F = 5 s, states of a real run) | median (ms) | p99 (ms) |")
     print("|---|---|---|")

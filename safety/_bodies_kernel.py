@@ -261,6 +261,47 @@ def _walls(X, SP, G, h, rad, ws, stop_early, margin, fails):
 
 
 @njit(cache=True, fastmath=False)
+def cruise(model, L, dt, m, offs, x, y, th, v, c, K, Xc, SPc, poses):
+    """``K`` cruise periods ``(0, c)`` from ``(x, y, th, v)``: samples ``Xc[g, d]`` (``g < K m``), speed
+    bounds ``SPc[g, d]`` and the pose ``(x, y, theta)`` at each period start ``poses[i]``, ``i <= K``."""
+    h = dt / m
+    D = offs.shape[0]
+    r = rate(model, L, v, c)
+    g = 0
+    for i in range(K + 1):
+        poses[i, 0] = x
+        poses[i, 1] = y
+        poses[i, 2] = th
+        if i == K:
+            break
+        cx, cy = x, y
+        for s in range(m):
+            tau = s * h
+            if s == 0:
+                xs, ys, ts_ = x, y, th
+            elif model == 1:
+                dx, dy = car_piece(v, 0.0, c, L, th, (s - 1) * h, tau, max(1, -(-PANELS // m)))
+                cx += dx
+                cy += dy
+                _, _, ts_, _ = adv_car(x, y, th, v, 0.0, c, tau, L, 0)
+                xs, ys = cx, cy
+            else:
+                xs, ys, ts_, _ = adv_unicycle(x, y, th, v, 0.0, c, tau)
+            for d in range(D):
+                Xc[g, d, 0] = xs + offs[d] * math.cos(ts_)
+                Xc[g, d, 1] = ys + offs[d] * math.sin(ts_)
+                SPc[g, d] = v + r * abs(offs[d])
+            g += 1
+        if model == 1:
+            dx, dy = car_piece(v, 0.0, c, L, th, (m - 1) * h, dt, max(1, -(-PANELS // m)))
+            _, _, th, _ = adv_car(x, y, th, v, 0.0, c, dt, L, 0)
+            x, y = cx + dx, cy + dy
+        else:
+            x, y, th, _ = adv_unicycle(x, y, th, v, 0.0, c, dt)
+    return g
+
+
+@njit(cache=True, fastmath=False)
 def _rest_phase(X, G, D, t_stop, Rr, margin, hot, latest, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
                 box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b):
     """Least rest clearance of the resting centres ``X[G-1, d]`` (T2); for a verdict (not ``latest``) it
@@ -280,13 +321,18 @@ def _rest_phase(X, G, D, t_stop, Rr, margin, hot, latest, ray_t, ray_o, ray_v, r
 
 
 @njit(cache=True, fastmath=False)
-def body_check(model, L, offs, rad, amax, dt, m, margin, state, rates, ks, B, g0, Gcap, t0, w, R, rho, Rr,
+def body_check(model, L, offs, rad, amax, dt, m, margin, state, js, turn_rates, ks, B, g0, Gcap, t0, w, R, rho, Rr,
                has_ws, ws, eps_pp, latest, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
                seg_ta, seg_tb, seg_a, seg_b):
     """Return (index of the first certified maneuver in the given order or -1, its clearance, maneuvers
     evaluated, latest first-failure time over them with ``latest``) for ``state`` at model time ``t0``
-    (grid column ``g0``). Maneuver ``n`` turns at ``rates[n]`` after ``ks[n]`` cruise periods.
-    ``eps_pp``: the model's position error per period at this state's speed (0: closed form)."""
+    (grid column ``g0``). Maneuver ``n`` turns at ``turn_rates[js[n]]`` after ``ks[n]`` cruise periods.
+    ``eps_pp``: the model's position error per period at this state's speed (0: closed form).
+
+    The maneuvers of one turn rate share their cruise (a prefix) and their brake, which starts at the
+    state's speed whatever ``k``: each is integrated once per check, the brake in the body frame and
+    moved to the end of the cruise by a rigid motion (the dynamics are invariant under rotations and
+    translations of the plane), so the family costs ``turns`` integrations, not one per maneuver."""
     h = dt / m
     N = R.shape[0]
     D = offs.shape[0]
@@ -295,8 +341,16 @@ def body_check(model, L, offs, rad, amax, dt, m, margin, state, rates, ks, B, g0
     cmax = 0.0
     for n in range(ks.shape[0]):
         kmax = max(kmax, ks[n])
-        cmax = max(cmax, abs(rates[n]))
+        cmax = max(cmax, abs(turn_rates[js[n]]))
     Pmax = kmax + int(math.ceil(v0 / (amax * dt))) + 2
+    T = turn_rates.shape[0]
+    Pb_max = int(math.ceil(v0 / (amax * dt))) + 2
+    Xc = np.empty((T, kmax * m + 1, D, 2))
+    SPc = np.zeros((T, kmax * m + 1, D))
+    poses = np.empty((T, kmax + 1, 3))
+    Xb = np.empty((T, Pb_max * m + m + 1, D, 2))
+    SPb = np.zeros((T, Pb_max * m + m + 1, D))
+    Pb = np.full(T, -1, np.int64)           # -1: this turn rate's paths are not integrated yet
     Gmax = min(Pmax * m + 1, Gcap)
     X = np.empty((Pmax * m + m + 1, D, 2))
     SP = np.zeros((Pmax * m + m + 1, D))
@@ -336,11 +390,33 @@ def body_check(model, L, offs, rad, amax, dt, m, margin, state, rates, ks, B, g0
     prevP = -1
     prev_rest = np.inf
     for n in range(ks.shape[0]):
-        P, xs, ys, ths, vs = path(model, L, amax, dt, m, offs, x0, y0, th0, v0, 0.0, 0.0, False, rates[n], ks[n],
-                                  X, SP, live_n)
-        if P < 0:
-            return -2, 0.0, n, late
+        j = js[n]
+        k = ks[n]
+        if Pb[j] < 0:
+            cruise(model, L, dt, m, offs, x0, y0, th0, v0, turn_rates[j], kmax, Xc[j], SPc[j], poses[j])
+            pb, _, _, _, _ = path(model, L, amax, dt, m, offs, 0.0, 0.0, 0.0, v0, 0.0, 0.0, False, turn_rates[j], 0,
+                                  Xb[j], SPb[j], live_n)
+            if pb < 0:
+                return -2, 0.0, n, late
+            Pb[j] = pb
+        P = k + Pb[j]
         G = P * m + 1
+        km = k * m
+        for g in range(km):
+            for d in range(D):
+                X[g, d, 0] = Xc[j, g, d, 0]
+                X[g, d, 1] = Xc[j, g, d, 1]
+                SP[g, d] = SPc[j, g, d]
+        px, py, pth = poses[j, k, 0], poses[j, k, 1], poses[j, k, 2]
+        cth = math.cos(pth)
+        sth = math.sin(pth)
+        for g in range(Pb[j] * m + 1):
+            for d in range(D):
+                lx = Xb[j, g, d, 0]
+                ly = Xb[j, g, d, 1]
+                X[km + g, d, 0] = px + (cth * lx - sth * ly)
+                X[km + g, d, 1] = py + (sth * lx + cth * ly)
+                SP[km + g, d] = SPb[j, g, d]
         eps = (P + 1) * eps_pp
         t_stop = t0 + P * dt
         # the rest phase first (exact trace distances), every disk; maneuvers resting at the very same
@@ -384,7 +460,7 @@ def body_check(model, L, offs, rad, amax, dt, m, margin, state, rates, ks, B, g0
 
 
 @njit(cache=True, fastmath=False)
-def body_first_admissible(model, L, offs, rad, amax, dt, vcap, m, margin, state, controls, still, rates, ks, B, Gcap,
+def body_first_admissible(model, L, offs, rad, amax, dt, vcap, m, margin, state, controls, still, js, turn_rates, ks, B, Gcap,
                           w, w1, R, rho, Rr, has_ws, ws, eps_pp, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
                           box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b):
     """ICS-AVOID's scan for a unicycle or car: the first control (in order) whose next speed is within
@@ -424,7 +500,7 @@ def body_first_admissible(model, L, offs, rad, amax, dt, vcap, m, margin, state,
         nxt[2] = th1
         nxt[3] = v1
         checked += 1
-        idx, clr, n, late = body_check(model, L, offs, rad, amax, dt, m, margin, nxt, rates, ks, B, m, Gcap - m, dt,
+        idx, clr, n, late = body_check(model, L, offs, rad, amax, dt, m, margin, nxt, js, turn_rates, ks, B, m, Gcap - m, dt,
                                        w1, R, rho, Rr, has_ws, ws, eps_pp, False, ray_t, ray_o, ray_v, ray_dir,
                                        seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
         if idx == -2:

@@ -733,8 +733,9 @@ class ICSChecker:
                 return Verdict(False, (int(plan.ids[idx[best], 0]), int(plan.ids[idx[best], 1])), float(clr[best]), done)
         return Verdict(True, None, float("-inf"), len(order))
 
-    def _body_order(self, hint) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(maneuvers, their turn rates, their cruise steps) in the family's order, ``hint`` first (cached)."""
+    def _body_order(self, hint) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(maneuvers, their turn indices j, their cruise steps k, the turn rates c_j) in the family's
+        order, ``hint`` first (cached)."""
         got = self._orders.get(("body", hint))
         if got is None:
             fam = self.maneuvers
@@ -743,7 +744,8 @@ class ICSChecker:
                 ids.remove(hint)
                 ids.insert(0, hint)
             arr = np.array(ids, dtype=np.int64)
-            got = (arr, np.ascontiguousarray(fam.rates(self.robot)[arr[:, 0]]), np.ascontiguousarray(arr[:, 1]))  # type: ignore[union-attr, arg-type]
+            got = (arr, np.ascontiguousarray(arr[:, 0]), np.ascontiguousarray(arr[:, 1]),
+                   np.ascontiguousarray(fam.rates(self.robot), dtype=float))
             self._orders[("body", hint)] = got
         return got
 
@@ -757,13 +759,13 @@ class ICSChecker:
         if cw is None:
             return None
         B, w, R, rho, Rr, has_ws, wsa, trace = cw
-        ids, rates, ks = self._body_order(hint)
+        ids, js, ks, turn_rates = self._body_order(hint)
         m = self.substeps
         L = float(getattr(robot, "wheelbase", 1.0))
         offs = np.asarray(robot.offsets, float)  # type: ignore[union-attr]
         eps_pp = robot.error_per_period(float(s[3]))  # type: ignore[union-attr]
         idx, clr, n, late = BK.body_check(BK.MODEL_IDS[robot.kind], L, offs, robot.radius, robot.a_max, robot.dt, m,  # type: ignore[union-attr]
-                                          self.margin, np.asarray(s, float), rates, ks, B, at * m, B.shape[1] - at * m,
+                                          self.margin, np.asarray(s, float), js, turn_rates, ks, B, at * m, B.shape[1] - at * m,
                                           at * robot.dt, w, R, rho, Rr, has_ws, wsa, eps_pp, latest, *trace)
         if idx == -2:  # pragma: no cover - the buffers are sized by the same period bound
             return None
@@ -792,13 +794,13 @@ class ICSChecker:
             rest = controls[:, 0] <= 0.0
             if rest.any():
                 still[rest] = self._body_transitions(state, controls[rest][:1], world)[0]
-        ids, rates, ks = self._body_order(hint)
+        ids, js, ks, turn_rates = self._body_order(hint)
         vcap = robot.v_max * (1.0 + 1e-9)
         eps_pp = robot.error_per_period(float(max(state[3], v1.max())))
         c, oi, clr, tc, n = BK.body_first_admissible(
             BK.MODEL_IDS[robot.kind], float(getattr(robot, "wheelbase", 1.0)), np.asarray(robot.offsets, float),
             robot.radius, robot.a_max, robot.dt, vcap, self.substeps, self.margin, np.asarray(state, float),
-            np.ascontiguousarray(controls, float), still, rates, ks, B, B.shape[1], w, _speeds_from(world, robot.dt),
+            np.ascontiguousarray(controls, float), still, js, turn_rates, ks, B, B.shape[1], w, _speeds_from(world, robot.dt),
             R, rho, Rr, has_ws, wsa, eps_pp, *trace)
         if c == -2:  # pragma: no cover - buffers sized by the same bound
             return None
