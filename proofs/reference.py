@@ -20,6 +20,10 @@ Definitions (proved sound in ``proofs/THEOREMS.md``):
   ``r_A + r_i``; the exact wall clearances of the path.
 * ``e`` is **certified** iff ``c(e) > margin``; ``s`` is in **ICS_E** iff no
   maneuver of E(s) is certified.
+
+The heading models (:class:`safety.Unicycle`, :class:`safety.Bicycle`, with the
+:class:`safety.TurningBrakes` family) have their own reference in :mod:`proofs.models`, to
+which :class:`ReferenceChecker` dispatches.
 """
 
 from __future__ import annotations
@@ -34,8 +38,11 @@ from numpy.typing import ArrayLike
 from safety.limits import MAX_COORDINATE, MAX_PERIODS, MAX_SPEED, MAX_SUBSTEPS, MIN_MARGIN
 from safety.checker import DEFAULT_MARGIN, DEFAULT_SUBSTEPS, Verdict
 from safety.errors import InvalidInputError
+from safety.bicycle import Bicycle
 from safety.maneuvers import BrakingManeuvers
 from safety.robot import PointMass
+from safety.turning import TurningBrakes
+from safety.unicycle import Unicycle
 from safety.world import LinearPrediction, PeriodicPrediction, SampledPrediction, WorldModel
 
 __all__ = ["ReferenceChecker", "Path", "RawObstacle"]
@@ -304,28 +311,43 @@ class ReferenceChecker:
     """Slow, obviously correct ICS_E checker with the fast checker's interface (the meaning in the
     module docstring; docs/contract.md §4-5): the fast engine must agree with it on every input.
 
-    Raises :class:`InvalidInputError` for a robot that is not a :class:`PointMass`, a maneuver
-    family that is not a :class:`BrakingManeuvers`, ``substeps`` outside ``[1, MAX_SUBSTEPS]`` or a
-    ``margin`` outside ``[MIN_MARGIN, 1e3]`` m."""
+    A :class:`safety.Unicycle` or :class:`safety.Bicycle` (with a :class:`TurningBrakes` family,
+    default ``TurningBrakes(9, 10)``) is checked by :class:`proofs.models.HeadingReference`, with the
+    same methods (:meth:`maneuver_path` then gives a :class:`proofs.models.BodyPath`, always in E(s)).
 
-    def __init__(self, robot: PointMass, maneuvers: BrakingManeuvers | None = None, *,
+    Raises :class:`InvalidInputError` for a robot that is not a :class:`PointMass`, Unicycle or
+    Bicycle, a maneuver family that is not a :class:`BrakingManeuvers` (a :class:`TurningBrakes` for a
+    heading model), ``substeps`` outside ``[1, MAX_SUBSTEPS]`` or a ``margin`` outside
+    ``[MIN_MARGIN, 1e3]`` m."""
+
+    def __init__(self, robot: PointMass | Unicycle | Bicycle,
+                 maneuvers: BrakingManeuvers | TurningBrakes | None = None, *,
                  substeps: int = DEFAULT_SUBSTEPS, margin: float = DEFAULT_MARGIN, notion: str = "ics"):
-        if not isinstance(robot, PointMass):
-            raise InvalidInputError("robot", robot, "a PointMass")
+        heading = isinstance(robot, (Unicycle, Bicycle))
+        if not (heading or isinstance(robot, PointMass)):
+            raise InvalidInputError("robot", robot, "a PointMass, Unicycle or Bicycle")
         if notion not in ("ics", "passive"):
             raise InvalidInputError("notion", notion, "'ics' or 'passive'")
         #: "ics": a maneuver must clear the obstacles forever; "passive": while the robot moves
         self.notion = notion
-        self.robot = robot
-        self.maneuvers = BrakingManeuvers() if maneuvers is None else maneuvers
-        if not isinstance(self.maneuvers, BrakingManeuvers):
-            raise InvalidInputError("maneuvers", maneuvers, "a BrakingManeuvers")
+        #: the robot and its maneuver family (a PointMass with BrakingManeuvers, or a heading model with
+        #: TurningBrakes: typed loosely, each branch reads its own)
+        self.robot: Any = robot
+        family = TurningBrakes if heading else BrakingManeuvers
+        self.maneuvers: Any = family() if maneuvers is None else maneuvers
+        if not isinstance(self.maneuvers, family):
+            raise InvalidInputError("maneuvers", maneuvers, f"a {family.__name__}")
         if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= MAX_SUBSTEPS:
             raise InvalidInputError("substeps", substeps, f"an integer in [1, {MAX_SUBSTEPS}]")
         if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not MIN_MARGIN <= margin <= 1e3:
             raise InvalidInputError("margin", margin, f"a number in [{MIN_MARGIN:g}, 1e3]")
         self.substeps = int(substeps)
         self.margin = float(margin)
+        #: the heading models' reference (proofs/models.py), or None for the point mass
+        self._heading: Any = None
+        if heading:
+            from .models import HeadingReference
+            self._heading = HeadingReference(robot, self.maneuvers, self.substeps, self.margin, notion)  # type: ignore[arg-type]
 
     def _state(self, state: Any) -> tuple[float, float, float, float]:
         try:
@@ -347,6 +369,8 @@ class ReferenceChecker:
         ``theta_j``, then the brake to rest) and whether it respects ``v_max`` (belongs to E(s)).
         Raises :class:`InvalidInputError` for a malformed or out-of-range state, or one whose maneuvers
         take more than ``MAX_PERIODS`` periods."""
+        if self._heading is not None:
+            return self._heading.maneuver_path(state, maneuver), True    # E(s) is the whole family
         j, k = maneuver
         s = self._state(state)
         rb = self.robot
@@ -359,6 +383,8 @@ class ReferenceChecker:
         """``c(e(j, k))`` [m] from ``state`` reached at model time ``t0`` [s], or ``-inf`` when ``e`` is
         not in E(s) (module docstring). Raises :class:`InvalidInputError` as :meth:`maneuver_path`,
         or for a prediction of a user-defined kind."""
+        if self._heading is not None:
+            return self._heading.maneuver_clearance(state, maneuver, world, t0)
         path, ok = self.maneuver_path(state, maneuver)
         if not ok:
             return -INF
@@ -372,6 +398,8 @@ class ReferenceChecker:
         against ``a_max``); for a robot at rest that stays at rest, the larger of that and the exact
         distance to each obstacle's path during the period. Raises :class:`InvalidInputError` for a
         bad state or a prediction of a user-defined kind."""
+        if self._heading is not None:
+            return self._heading.transition_clearance(state, control, world)
         s = self._state(state)
         path = Path(self.robot, s)
         # ignores: ``control`` is read as given (no conversion, as always): ArrayLike also admits
@@ -395,6 +423,8 @@ class ReferenceChecker:
         """``s`` (reached at model time ``t0`` [s]) in ICS_E iff no maneuver of E(s) has
         ``c(e) > margin``; the first certified one (in :attr:`BrakingManeuvers.maneuvers` order) is the
         witness. Raises :class:`InvalidInputError` as :meth:`maneuver_clearance`."""
+        if self._heading is not None:
+            return self._heading.check(state, world, t0)
         n = 0
         for jk in self.maneuvers.maneuvers:
             n += 1
