@@ -179,8 +179,13 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
     if notion not in ("ics", "passive"):
         raise InvalidInputError("notion", notion, "'ics' or 'passive'")
     if robot is None and trust_certificate_robot is not True:
-        raise InvalidInputError("robot", None, "the PointMass the certificate is for (or trust_certificate_robot=True "
+        raise InvalidInputError("robot", None, "the robot the certificate is for (or trust_certificate_robot=True "
                                 "to accept the robot the certificate names)")
+    from safety.body_certificate import BodyCertificate
+    if type(cert) is BodyCertificate:       # a unicycle's or car's (docs/contract.md §13)
+        from .body_certificates import check_body_certificate
+        return check_body_certificate(cert, world, robot, notion=notion,  # type: ignore[return-value]
+                                      trust_certificate_robot=trust_certificate_robot)
     if type(cert) is not Certificate:
         _reject(f"not a Certificate: {type(cert).__name__}")
     assert isinstance(cert, Certificate)

@@ -78,9 +78,11 @@ def walls(chk: Any, smp: BodySamples, world: Any, per_interval: bool = False) ->
     return np.minimum(b.min(axis=1), rest)
 
 
-def rest(chk: Any, plan: ManeuverPlan, idx: np.ndarray, smp_stops: np.ndarray, world: Any, frame: Any) -> np.ndarray:
+def rest(chk: Any, plan: ManeuverPlan, idx: np.ndarray, smp_stops: np.ndarray, world: Any, frame: Any,
+         slack: float = 0.0) -> np.ndarray:
     """Rest-phase bound (T2) of rows ``idx`` whose resting centres are ``smp_stops`` (C, D, 2):
-    exact, or a lower bound above the margin; ``inf`` under the passive notion; without ``eps``."""
+    exact, or a lower bound above ``margin + slack`` (the caller subtracts at most ``slack``, its
+    ``eps``, afterwards); ``inf`` under the passive notion; without ``eps``."""
     C = len(idx)
     if not world.obstacles or not C or chk.notion == "passive":
         return np.full(C, INF)
@@ -90,7 +92,7 @@ def rest(chk: Any, plan: ManeuverPlan, idx: np.ndarray, smp_stops: np.ndarray, w
     ts = np.repeat(t_stop, D)
     R = frame.R_rest
     if frame.pack is not None:
-        d = frame.pack.rest_distances(pts, ts, R + chk.margin)
+        d = frame.pack.rest_distances(pts, ts, R + chk.margin + slack)
     else:
         d = np.stack([o.trace_distances(pts, ts) for o in world.obstacles], axis=1)
     return (d - R[None, :]).min(axis=1).reshape(C, D).min(axis=1)
@@ -108,7 +110,7 @@ def clearances(chk: Any, plan: ManeuverPlan, idx: np.ndarray, world: Any, frame:
     smp = samples(chk, plan, idx) if smp is None else smp
     clr = np.minimum(moving(chk, smp, frame), walls(chk, smp, world))
     if rest_phase:
-        clr = np.minimum(clr, rest(chk, plan, idx, smp.stops, world, frame))
+        clr = np.minimum(clr, rest(chk, plan, idx, smp.stops, world, frame, float(smp.eps.max(initial=0.0))))
     return clr - smp.eps
 
 
@@ -125,6 +127,6 @@ def failure_times(chk: Any, plan: ManeuverPlan, world: Any, frame: Any, rest_pha
     if G1 == 0 and world.workspace is not None:
         out = np.where(walls(chk, smp, world) - smp.eps <= chk.margin, frame.t0, out)
     if rest_phase:
-        r = rest(chk, plan, idx, smp.stops, world, frame) - smp.eps
+        r = rest(chk, plan, idx, smp.stops, world, frame, float(smp.eps.max(initial=0.0))) - smp.eps
         out = np.where(np.isinf(out) & (r <= chk.margin), frame.t0 + plan.n_periods * chk.robot.dt, out)
     return out

@@ -103,7 +103,8 @@ class Bicycle(HeadingModel):
         x, y, th, v, a, c, tau = np.broadcast_arrays(*(np.asarray(q, float) for q in (x, y, th, v, a, c, tau)))
         k = self.curvature(c)
         neg = a < 0.0
-        stop = np.where(neg, v / np.where(neg, -a, 1.0), np.inf)
+        with np.errstate(over="ignore"):          # a subnormal deceleration: the stop time is +inf, as it should be
+            stop = np.where(neg, v / np.where(neg, -a, 1.0), np.inf)
         t = np.minimum(tau, stop)
         nodes = np.linspace(0.0, 1.0, 2 * PANELS + 1)
         wts = np.ones(2 * PANELS + 1)

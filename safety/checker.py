@@ -718,7 +718,8 @@ class ICSChecker:
         idx_all = np.array(order, dtype=int)
         eps = np.array([(int(plan.n_periods[i]) + 1) * self.robot.error_per_period(float(plan.starts[:, i, 3].max()))  # type: ignore[union-attr]
                         for i in idx_all]) if self.robot.error_per_period(1.0) else np.zeros(len(idx_all))  # type: ignore[union-attr]
-        rest = _bodies.rest(self, plan, idx_all, _bodies.stops(self, plan, idx_all), world, frame) - eps
+        rest = _bodies.rest(self, plan, idx_all, _bodies.stops(self, plan, idx_all), world, frame,
+                            float(eps.max(initial=0.0))) - eps
         keep = rest > self.margin
         survivors, rest_of = idx_all[keep], rest[keep]
         done = 0

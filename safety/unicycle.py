@@ -91,7 +91,8 @@ class Unicycle(HeadingModel):
         """The exact flow (module docstring) ``tau`` after ``(x, y, th, v)`` under ``(a, omega = c)``."""
         x, y, th, v, a, c, tau = np.broadcast_arrays(*(np.asarray(q, float) for q in (x, y, th, v, a, c, tau)))
         neg = a < 0.0
-        stop = np.where(neg, v / np.where(neg, -a, 1.0), np.inf)
+        with np.errstate(over="ignore"):          # a subnormal deceleration: the stop time is +inf, as it should be
+            stop = np.where(neg, v / np.where(neg, -a, 1.0), np.inf)
         t = np.minimum(tau, stop)                       # the time spent moving
         c1, s1, c2, s2 = e1e2(c * t)
         re = v * c1 + a * t * c2

@@ -224,12 +224,9 @@ def test_rest_phase_far_from_a_bounding_box_corner():
     assert not v.is_ics and v.clearance == pytest.approx(want - eps_f, abs=1e-9)
 
 
-@pytest.mark.xfail(strict=False, reason="fast-engine finding, not fixed here: safety/_bodies.rest asks "
-                   "_Pack.rest_distances for exact distances only up to R + margin and accepts a bounding-box "
-                   "lower bound beyond it, but the clearance then loses eps: a bound in (margin, margin + eps] "
-                   "is no longer above the margin, so the vectorised engine rejects a maneuver the definition "
-                   "certifies (conservative, not unsound)")
 def test_vectorised_engine_keeps_eps_in_its_rest_phase_cull():
+    """(Found by this file: the vectorised rest phase accepted a bounding-box lower bound just above the
+    margin and then subtracted eps.) A bound in (margin, margin + eps] is computed exactly."""
     car, s, world, eps_f, want = _culled_world()
     fam = S.TurningBrakes(1, 0)
     fast = S.ICSChecker(car, fam, compiled=False)
@@ -237,12 +234,9 @@ def test_vectorised_engine_keeps_eps_in_its_rest_phase_cull():
     assert not fast.check(s, world).is_ics
 
 
-@pytest.mark.xfail(strict=False, raises=RuntimeWarning,
-                   reason="fast-engine finding, not fixed here: Unicycle.advance / Bicycle.advance compute the "
-                   "stop time v / -a unguarded, which overflows for a subnormal deceleration (an error under "
-                   "pyproject's filterwarnings; the answer itself, an infinite stop time, is right)")
 @pytest.mark.parametrize("robot", [UNI, S.Bicycle(0.5, 2.5, 2.0, 0.5, 0.1, 3.0)])
 def test_a_subnormal_deceleration_raises_no_floating_point_warning(robot):
+    """(Found by this file: the stop time ``v / -a`` overflowed for a subnormal ``a``.)"""
     s, u = [0.0, 0.0, 0.0, 1.0], [-5e-324, 0.0]
     ref = ReferenceChecker(robot)._heading.transition_path(s, u)
     assert ref.end[0] == pytest.approx(robot.dt, abs=1e-15) and ref.end[3] == 1.0
