@@ -74,7 +74,7 @@ def _robot(name: str, rb: object) -> Any:
                 _reject(f"{name}.footprint is not a tuple of 1 to {MAX_DISKS} offsets")
             fp = tuple(_num(f"{name}.footprint[{i}]", o) for i, o in enumerate(offs))
         try:
-            return Bicycle(*vals, footprint=fp)
+            return Bicycle(vals[0], vals[1], vals[2], vals[3], vals[4], vals[5], footprint=fp)
         except InvalidInputError as e:
             _reject(f"{name}: {e}")
     _reject(f"{name} is a {type(rb).__name__}, not a Unicycle or Bicycle")
@@ -217,8 +217,8 @@ def check_body_certificate(cert: object, world: WorldModel, robot: Any, *, notio
         vhi = max(grid[g][2], grid[g + 1][2])
         wr = fl.rate(vhi, held[g])
         row = []
-        for d, o in enumerate(fl.offsets):
-            true = vhi + wr * abs(o)
+        for d, off in enumerate(fl.offsets):
+            true = vhi + wr * abs(off)
             if not lr[d][g] >= true - TOL * max(1.0, true):
                 _reject(f"disk {d}: speed bound {lr[d][g]} on interval {g} is below its speed there ({true})")
             row.append(max(lr[d][g], true))
