@@ -402,25 +402,20 @@ def body_check(model, L, offs, rad, amax, dt, m, margin, state, js, turn_rates, 
         P = k + Pb[j]
         G = P * m + 1
         km = k * m
-        for g in range(km):
-            for d in range(D):
-                X[g, d, 0] = Xc[j, g, d, 0]
-                X[g, d, 1] = Xc[j, g, d, 1]
-                SP[g, d] = SPc[j, g, d]
         px, py, pth = poses[j, k, 0], poses[j, k, 1], poses[j, k, 2]
         cth = math.cos(pth)
         sth = math.sin(pth)
-        for g in range(Pb[j] * m + 1):
-            for d in range(D):
-                lx = Xb[j, g, d, 0]
-                ly = Xb[j, g, d, 1]
-                X[km + g, d, 0] = px + (cth * lx - sth * ly)
-                X[km + g, d, 1] = py + (sth * lx + cth * ly)
-                SP[km + g, d] = SPb[j, g, d]
+        gb = Pb[j] * m                       # the brake's last sample: where the robot rests
+        for d in range(D):
+            lx = Xb[j, gb, d, 0]
+            ly = Xb[j, gb, d, 1]
+            X[km + gb, d, 0] = px + (cth * lx - sth * ly)
+            X[km + gb, d, 1] = py + (sth * lx + cth * ly)
         eps = (P + 1) * eps_pp
         t_stop = t0 + P * dt
-        # the rest phase first (exact trace distances), every disk; maneuvers resting at the very same
-        # place at the same time (every maneuver of a robot at rest) share one evaluation
+        # the rest phase first (exact trace distances, every disk), before the path is assembled;
+        # maneuvers resting at the very same place at the same time (every maneuver of a robot at
+        # rest) share one evaluation
         same = n > 0 and P == prevP
         for d in range(D):
             if not (X[G - 1, d, 0] == prev[d, 0] and X[G - 1, d, 1] == prev[d, 1]):
@@ -435,6 +430,20 @@ def body_check(model, L, offs, rad, amax, dt, m, margin, state, js, turn_rates, 
                 prev[d, 1] = X[G - 1, d, 1]
             prevP = P
             prev_rest = rest
+        if not latest and not min(rest, low) - eps > margin:
+            continue
+        for g in range(km):
+            for d in range(D):
+                X[g, d, 0] = Xc[j, g, d, 0]
+                X[g, d, 1] = Xc[j, g, d, 1]
+                SP[g, d] = SPc[j, g, d]
+        for g in range(gb + 1):
+            for d in range(D):
+                lx = Xb[j, g, d, 0]
+                ly = Xb[j, g, d, 1]
+                X[km + g, d, 0] = px + (cth * lx - sth * ly)
+                X[km + g, d, 1] = py + (sth * lx + cth * ly)
+                SP[km + g, d] = SPb[j, g, d]
         clr = min(rest, low) - eps
         t_fail = np.inf
         if not latest and not clr > margin:

@@ -338,11 +338,12 @@ class SafetyFilter:
         P0 = pts[0][:G].reshape(G * D, 2)
         J = np.stack([(pts[1][:G].reshape(G * D, 2) - P0) / steps[1, 0],
                       (pts[2][:G].reshape(G * D, 2) - P0) / steps[2, 1]], axis=2)        # (G D, 2, 2)
-        times = np.repeat(cert.times[:G], D)
         h = robot.dt / checker.substeps
+        grid_t = np.arange(G) * h                                      # the path's sample times (0 .. stop)
+        times = np.repeat(grid_t, D)
         Lmax = float(np.max(cert.disk_speed_bounds)) if cert.disk_speed_bounds.size else 0.0
         rows, rhs, slack = [], [], []
-        B = world.centres(cert.times[:G])                              # (N, G, 2)
+        B = world.centres(grid_t)                                      # (N, G, 2)
         for i, o in enumerate(world.obstacles):
             diff = P0 - np.repeat(B[i], D, axis=0)
             d = np.hypot(*diff.T)

@@ -152,3 +152,14 @@ def test_cli_robot_option(tmp_path):
         main(["--robot", "boat", "--out", str(tmp_path / "x")])
     with pytest.raises(SystemExit):
         main(["--scenario", "crowd", "--robot", "car", "--out", str(tmp_path / "y")])
+
+
+def test_filter_projection_from_a_robot_at_rest():
+    """(A case Hypothesis found: the projection's linearisation took the certificate's one-sample grid of
+    a robot at rest for the grid of the perturbed paths.) The car at rest beside an obstacle, a nominal
+    that would drive it: a certified box control comes back."""
+    car = ROBOTS[1]
+    world = S.WorldModel([S.LinearPrediction((0.0, 3.0), (0.0, 0.0), 1.0)])
+    res = S.SafetyFilter(S.ICSChecker(car), rings=2, directions=8).filter([0.0, 0.0, 0.0, 0.0], [0.5, 1.0], world)
+    assert car.control_ok(res.control) and res.certificate is not None
+    assert res.certificate.clearance > 0
