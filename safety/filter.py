@@ -25,7 +25,7 @@ closest admissible control it finds, with its certificate:
    nearest the nominal (points are tested without building certificates; the
    chosen one is certified by :func:`safety.certify`).
 4. **In ICS_E** (nothing admissible): a documented best effort - the kernel
-   control whose first predicted collision comes latest - with ``certificate =
+   control (for a unicycle or car: or pool control) whose first predicted collision comes latest - with ``certificate =
    None`` and a reason saying so. A certificate returned is always one that
    :func:`proofs.check_certificate` accepts.
 5. **Above the speed cap** by more than one period of braking (``|v| - a_max dt > v_max``):
@@ -409,6 +409,8 @@ class SafetyFilter:
 
     def _best_effort(self, s, world, refusal) -> FilterResult:
         kernel = self.checker.kernel(s)
+        if self.box:        # a heading model's kernel at rest holds no motion: rank the pool too
+            kernel = np.unique(np.vstack([kernel, self._grid]), axis=0)
         u = kernel[self.checker.latest_collision(s, kernel, world)].copy()
         return FilterResult(u, None, True, f"state is in ICS_E: best effort (latest first collision), "
                             f"nominal refused ({refusal.reason})", refusal)

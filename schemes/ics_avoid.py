@@ -19,7 +19,11 @@ after a failed first maneuver leaves out obstacles no maneuver can come near
 Fallback (nothing admissible): the kernel control whose first predicted
 collision comes latest: the first failing time of its transition if that
 fails, else ``dt`` plus the latest first-failure time over the maneuvers of
-E(s') (ties: the larger transition clearance).
+E(s') (ties: the larger transition clearance). For a unicycle or car the
+ranking also takes the shared candidates: their kernel holds no motion at all
+once they are at rest (every turning brake from rest stays put), and a robot
+that may only stay put cannot leave the path of what is coming
+(docs/choices.md "Robot models").
 """
 
 from __future__ import annotations
@@ -97,8 +101,12 @@ class ICSAvoid(Scheme):
 
     def _fallback(self, s: np.ndarray, kernel: np.ndarray, world: WorldModel, n: int, evaluated: int,
                   scores: np.ndarray | None = None) -> Decision:
-        """Best effort: the kernel control whose first predicted collision comes latest."""
+        """Best effort: the kernel control (for a heading model: or shared candidate) whose first
+        predicted collision comes latest."""
         checker = self.checker
+        if checker.body:
+            kernel = np.unique(np.vstack([kernel, self.candidates(s)]), axis=0)
+            scores = None
         k = checker.latest_collision(s, kernel, world, scores)
         self._hint = None
         u = kernel[k].copy()
