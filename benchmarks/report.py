@@ -99,7 +99,7 @@ def summary(records: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def findings(records: list[dict]) -> str:
+def findings(records: list[dict], paper_numbers: bool = True) -> str:
     """Do the paper's findings hold: ICS-AVOID best at every t_F, zero at t_F = 3 and 5 s, TVDW worst?"""
     g = _group(records)
     tfs = sorted({_tf(r["t_f"]) for r in records})
@@ -111,7 +111,8 @@ def findings(records: list[dict]) -> str:
         out.append(f"- ICS-AVOID has the fewest collisions at every t_F: {'yes' if best else 'no'}")
         for t in (3.0, 5.0):
             if ("ICS-AVOID", t) in mean:
-                out.append(f"- ICS-AVOID collisions at t_F = {t:g} s: {mean[('ICS-AVOID', t)]:.1f} per run (paper: 0)")
+                out.append(f"- ICS-AVOID collisions at t_F = {t:g} s: {mean[('ICS-AVOID', t)]:.1f} per run"
+                           + (" (paper: 0)" if paper_numbers else ""))
     if "TVDW" in schemes and len(schemes) > 1:
         worst = all(mean[("TVDW", t)] >= max(mean[(s, t)] for s in schemes) for t in tfs)
         out.append(f"- TVDW has the most collisions at every t_F: {'yes' if worst else 'no'}")
@@ -124,7 +125,7 @@ def report(records: list[dict], config: dict) -> str:
     return "\n\n".join([
         "## Table I: collisions per run" + ("" if robot == "point" else f" (robot: {robot})"),
         table_i(records, paper_numbers=robot == "point"),
-        "## Findings", findings(records),
+        "## Findings", findings(records, paper_numbers=robot == "point"),
         "## Beyond Table I", summary(records),
         "## Settings", cfg,
     ]) + "\n"
