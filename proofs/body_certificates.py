@@ -39,7 +39,7 @@ from safety.turning import MAX_TURNS, TurningBrakes
 from safety.unicycle import Unicycle
 from safety.world import WorldModel
 
-from .certificates import TOL, _BUILTIN, _agrees, _int, _mat, _num, _reject, _seq, _str, _vec
+from .certificates import TOL, _agrees, _world_ok, _int, _mat, _num, _reject, _seq, _str, _vec
 from .models import BodyPath, HeadingReference, _footprint
 from .reference import RawObstacle, _dist
 
@@ -92,12 +92,7 @@ def check_body_certificate(cert: object, world: WorldModel, robot: Any, *, notio
     if type(cert) is not BodyCertificate:
         _reject(f"not a BodyCertificate: {type(cert).__name__}")
     assert isinstance(cert, BodyCertificate)
-    if not isinstance(world, WorldModel):
-        _reject("world must be a WorldModel")
-    for i, o in enumerate(world.obstacles):
-        if type(o) not in _BUILTIN:
-            _reject(f"world obstacle {i} is a {type(o).__name__}: the independent checker reads only the built-in "
-                    "kinds (LinearPrediction, SampledPrediction, PeriodicPrediction, exact types)")
+    _world_ok(world)
     rb = _robot("certificate.robot", cert.robot)
     if robot is not None:
         mine = _robot("robot", robot)

@@ -155,6 +155,17 @@ def _same_robot(a: PointMass, b: PointMass) -> bool:
     return all(x == y for x, y in pairs)      # plain floats (fresh robots); NaN == NaN is False
 
 
+def _world_ok(world: object) -> None:
+    """The world is a :class:`WorldModel` of built-in prediction kinds only (exact types): the checker
+    reads their raw data and nothing else."""
+    if not isinstance(world, WorldModel):
+        _reject("world must be a WorldModel")
+    for i, o in enumerate(world.obstacles):
+        if type(o) not in _BUILTIN:
+            _reject(f"world obstacle {i} is a {type(o).__name__}: the independent checker reads only the built-in "
+                    "kinds (LinearPrediction, SampledPrediction, PeriodicPrediction, exact types)")
+
+
 # ---------------------------------------------------------------- the check
 def check_certificate(cert: object, world: WorldModel, robot: PointMass | None = None, *, notion: str = "ics",
                       trust_certificate_robot: bool = False) -> "Certificate":
@@ -189,12 +200,7 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
     if type(cert) is not Certificate:
         _reject(f"not a Certificate: {type(cert).__name__}")
     assert isinstance(cert, Certificate)
-    if not isinstance(world, WorldModel):
-        _reject("world must be a WorldModel")
-    for i, o in enumerate(world.obstacles):
-        if type(o) not in _BUILTIN:
-            _reject(f"world obstacle {i} is a {type(o).__name__}: the independent checker reads only the built-in "
-                    "kinds (LinearPrediction, SampledPrediction, PeriodicPrediction, exact types)")
+    _world_ok(world)
     rb = _robot("certificate.robot", cert.robot)
     if robot is not None:
         mine = _robot("robot", robot)

@@ -296,6 +296,13 @@ class ICSChecker:
         # a maneuver whose rest clearance is <= margin cannot be certified
         idx_all = np.array(order, dtype=int)
         rest = self._rest(plan, idx_all, world, frame)
+        return self._first_certified(plan, idx_all, rest, lambda idx: self._clearances(plan, idx, world, frame,
+                                                                                       rest=False))
+
+    def _first_certified(self, plan: ManeuverPlan, idx_all: np.ndarray, rest: np.ndarray, moving) -> Verdict:
+        """The vectorised engines' search: the maneuvers ``idx_all`` (in order) whose rest clearance
+        ``rest`` exceeds the margin, their moving-phase clearances ``moving(idx)`` a chunk at a time (one
+        maneuver, then :attr:`chunk`, then the rest), the best of the first chunk holding a certified one."""
         keep = rest > self.margin
         survivors, rest_of = idx_all[keep], rest[keep]
         done = 0
@@ -303,13 +310,13 @@ class ICSChecker:
         while done < len(survivors):
             size = sizes.pop(0) if sizes else len(survivors)
             idx = survivors[done: done + size]
-            clr = np.minimum(self._clearances(plan, idx, world, frame, rest=False), rest_of[done: done + size])
+            clr = np.minimum(moving(idx), rest_of[done: done + size])
             done += len(idx)
             best = int(np.argmax(clr))
             if clr[best] > self.margin:
                 return Verdict(False, (int(plan.ids[idx[best], 0]), int(plan.ids[idx[best], 1])), float(clr[best]),
                                done)
-        return Verdict(True, None, float("-inf"), len(order))
+        return Verdict(True, None, float("-inf"), len(idx_all))
 
     def check_many(self, states: ArrayLike, world: WorldModel, batch: int = 1024,
                    at_period: int = 0) -> list[Verdict]:
@@ -720,19 +727,8 @@ class ICSChecker:
                         for i in idx_all]) if self.robot.error_per_period(1.0) else np.zeros(len(idx_all))  # type: ignore[union-attr]
         rest = _bodies.rest(self, plan, idx_all, _bodies.stops(self, plan, idx_all), world, frame,
                             float(eps.max(initial=0.0))) - eps
-        keep = rest > self.margin
-        survivors, rest_of = idx_all[keep], rest[keep]
-        done = 0
-        sizes = [1, self.chunk]
-        while done < len(survivors):
-            size = sizes.pop(0) if sizes else len(survivors)
-            idx = survivors[done: done + size]
-            clr = np.minimum(_bodies.clearances(self, plan, idx, world, frame, rest_phase=False), rest_of[done: done + size])
-            done += len(idx)
-            best = int(np.argmax(clr))
-            if clr[best] > self.margin:
-                return Verdict(False, (int(plan.ids[idx[best], 0]), int(plan.ids[idx[best], 1])), float(clr[best]), done)
-        return Verdict(True, None, float("-inf"), len(order))
+        return self._first_certified(plan, idx_all, rest, lambda idx: _bodies.clearances(
+            self, plan, idx, world, frame, rest_phase=False))
 
     def _body_order(self, hint) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(maneuvers, their turn indices j, their cruise steps k, the turn rates c_j) in the family's

@@ -307,11 +307,7 @@ class SafetyFilter:
                 rows += [-gx, gx]
                 rhs += [P0[:, ax] - lo - r - gx @ u0, hi - r - P0[:, ax] + gx @ u0]
                 slack += [P0[:, ax] - lo - r, hi - r - P0[:, ax]]
-        if not rows:
-            return np.zeros((0, 2)), np.zeros(0)
-        A, bb, sl = np.vstack(rows), np.concatenate(rhs), np.concatenate(slack)
-        keep = np.argsort(sl)[: self.max_constraints]          # the tightest rows
-        return A[keep], bb[keep]
+        return self._tightest(rows, rhs, slack)
 
     def _box_constraints(self, s: np.ndarray, u0: np.ndarray, cert, world: WorldModel):
         """:meth:`_constraints` for a unicycle or car: every disk's centre on the path "u for one
@@ -362,10 +358,14 @@ class SafetyFilter:
                 rows += [-gx, gx]
                 rhs += [P0[:, ax] - lo - r - gx @ u0, hi - r - P0[:, ax] + gx @ u0]
                 slack += [P0[:, ax] - lo - r, hi - r - P0[:, ax]]
+        return self._tightest(rows, rhs, slack)
+
+    def _tightest(self, rows: list, rhs: list, slack: list) -> tuple[np.ndarray, np.ndarray]:
+        """The program's rows ``A u <= b``: the :attr:`max_constraints` with the least slack."""
         if not rows:
             return np.zeros((0, 2)), np.zeros(0)
         A, bb, sl = np.vstack(rows), np.concatenate(rhs), np.concatenate(slack)
-        keep = np.argsort(sl)[: self.max_constraints]
+        keep = np.argsort(sl)[: self.max_constraints]          # the tightest rows
         return A[keep], bb[keep]
 
     def _project(self, s, target, u0, cert, world):
