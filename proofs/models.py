@@ -498,15 +498,13 @@ class HeadingReference:
         a = path.periods[0][4]
         clr = self._clearance(path, samples, world, 0.0, rest=False)
         if s[3] == 0.0 and a <= 0.0:
-            if self.notion == "passive":
-                return INF
             fl = self.flow
             r, T = fl.radius, fl.dt
             raw = [RawObstacle(o) for o in world.obstacles]
             ws = world.workspace
             still = INF
             for px, py in _footprint(fl, s[0], s[1], s[2]):
-                for ob in raw:
+                for ob in raw if self.notion == "ics" else []:     # passive: the walls only
                     still = min(still, ob.window_distance(px, py, T) - r - ob.radius_at(T))
                 if ws is not None:
                     still = min(still, px - r - ws.xmin, py - r - ws.ymin, ws.xmax - px - r, ws.ymax - py - r)

@@ -407,12 +407,13 @@ class ReferenceChecker:
         path.push(float(control[0]), float(control[1]))  # type: ignore[index, arg-type]
         c = path_clearance(self.robot, path, world, self.substeps, rest=False)
         if s[2] == 0.0 and s[3] == 0.0 and float(control[0]) == 0.0 and float(control[1]) == 0.0:  # type: ignore[index, arg-type]
-            if self.notion == "passive":
-                return INF                 # the robot does not move: nothing during it is the robot's
             r = float(self.robot.radius)
             T = float(self.robot.dt)
             raw = [RawObstacle(o) for o in world.obstacles]
-            still = min([ob.window_distance(s[0], s[1], T) - r - ob.radius_at(T) for ob in raw] + [INF])
+            # the robot does not move: under the passive notion no obstacle during it is the robot's,
+            # but it must be inside the workspace
+            still = INF if self.notion == "passive" else \
+                min([ob.window_distance(s[0], s[1], T) - r - ob.radius_at(T) for ob in raw] + [INF])
             ws = world.workspace
             if ws is not None:
                 still = min(still, s[0] - r - ws.xmin, s[1] - r - ws.ymin, ws.xmax - s[0] - r, ws.ymax - s[1] - r)

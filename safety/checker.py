@@ -589,10 +589,11 @@ class ICSChecker:
 
     def _still(self, state: NDArray[np.float64], world: WorldModel) -> float:
         """The transition clearance of a robot at rest that stays at rest for a period: the exact
-        window clearance (:func:`stationary_clearance`); ``inf`` under the passive notion (the robot
-        does not move, so no collision during it is the robot's)."""
+        window clearance (:func:`stationary_clearance`); under the passive notion only the walls' (the
+        robot does not move, so no collision with an obstacle during it is the robot's, but it must
+        be inside the workspace, docs/contract.md §12.2)."""
         if self.notion == "passive":
-            return float("inf")
+            return wall_clearance(self.robot.radius, state[:2], world)
         return stationary_clearance(self.robot, state[:2], world, self.robot.dt)
 
     def plan_clearances(self, plan: ManeuverPlan, world: WorldModel, rest: bool = True) -> NDArray[np.float64]:
@@ -819,10 +820,10 @@ class ICSChecker:
         clr = _bodies.clearances(self, plan, np.arange(C), world, frame, rest_phase=False)
         still = (float(state[3]) == 0.0) & (controls[:, 0] <= 0.0)
         if still.any():
-            if self.notion == "passive":
-                ex = np.inf
+            fp = robot.footprint(np.array([state[0]]), np.array([state[1]]), np.array([state[2]]))[0]
+            if self.notion == "passive":       # the walls only (as _still)
+                ex = min(wall_clearance(robot.radius, p, world) for p in fp)
             else:
-                fp = robot.footprint(np.array([state[0]]), np.array([state[1]]), np.array([state[2]]))[0]  # type: ignore[union-attr]
                 ex = min(stationary_clearance(robot, p, world, robot.dt) for p in fp)
             clr = np.where(still, np.maximum(clr, ex), clr)
         return clr
@@ -1036,6 +1037,16 @@ def _speeds_from(world: WorldModel, t0: float) -> np.ndarray:
             got = got + g
         world._cache[key] = got
     return got
+
+
+def wall_clearance(radius: float, point: NDArray[np.float64], world: WorldModel) -> float:
+    """Exact clearance [m] of a disk of ``radius`` resting at ``point`` from the walls of ``world``
+    (``inf`` without a workspace)."""
+    ws = world.workspace
+    if ws is None:
+        return float("inf")
+    x, y = float(point[0]), float(point[1])
+    return min(x - radius - ws.xmin, y - radius - ws.ymin, ws.xmax - x - radius, ws.ymax - y - radius)
 
 
 def stationary_clearance(robot: PointMass, point: NDArray[np.float64], world: WorldModel, T: float) -> float:

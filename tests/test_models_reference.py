@@ -123,7 +123,13 @@ def test_fast_equals_reference_on_transitions(robot, notion, data):
     rf, rr = cf + ef, cr + er
     assert rf == rr or abs(rf - rr) <= 1e-9 * (1 + abs(rr)) + ef + er, (cf, ef, cr, er)
     if s[3] == 0.0 and u[0] <= 0.0 and notion == "passive":
-        assert cf == cr == math.inf
+        # nothing moves: no obstacle is the robot's, the walls still are (exactly, every disk)
+        ws = world.workspace
+        walls = math.inf if ws is None else min(
+            min(x - robot.radius - ws.xmin, y - robot.radius - ws.ymin, ws.xmax - x - robot.radius,
+                ws.ymax - y - robot.radius)
+            for x, y in (s[:2] + o * np.array([math.cos(s[2]), math.sin(s[2])]) for o in robot.offsets))
+        assert cf == pytest.approx(walls, abs=1e-12) and cr == pytest.approx(walls, abs=1e-12)
 
 
 # ---------------------------------------------------------------- (b) worlds answered by hand

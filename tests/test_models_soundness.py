@@ -22,8 +22,8 @@ largest radius). The obstacles' own motion is read from ``prediction.positions``
 3. hand-built adversarial cases that a check of the samples alone would certify wrongly, each
    also moved a little away so that it must be certified (the tests fail both ways).
 
-The one inconsistency found is kept as a strict xfail at the end (passive notion, a robot at rest
-outside the workspace: ``transition_clearance`` says +inf).
+The one inconsistency found (passive notion, a robot at rest outside the workspace:
+``transition_clearance`` said +inf) is fixed; its test is the last one.
 """
 
 from __future__ import annotations
@@ -957,10 +957,6 @@ def test_the_kernel_is_the_set_of_first_controls_of_the_definition(robot, fam, d
     assert all(robot.control_ok(np.array(u)) for u in K)
 
 
-@pytest.mark.xfail(strict=True, reason="transition_clearance under notion='passive' returns +inf for a robot at rest "
-                   "that stays at rest even when its disk is outside the workspace, while check() and "
-                   "maneuver_clearance() under the same notion count the workspace at rest (-0.3 m here) and "
-                   "docs/contract.md §12.2 requires the robot to stay inside the workspace")
 def test_passive_transition_at_rest_outside_the_workspace_is_not_certified():
     robot = S.Unicycle(0.5, 2.0, 1.0, 0.2, 3.0)
     world = S.WorldModel([], S.Workspace(-10.0, -10.0, 10.0, 10.0))
@@ -972,4 +968,13 @@ def test_passive_transition_at_rest_outside_the_workspace_is_not_certified():
     assert chk.maneuver_clearance(state, (4, 0), world) == pytest.approx(-0.3, abs=1e-12)
     assert chk.check(state, world).is_ics
     c = chk.transition_clearance(state, [0.0, 0.5], world)
-    assert c <= truth.value + TOL, c                       # fails: c = inf
+    assert c <= truth.value + TOL, c                       # it said inf
+    from proofs import ReferenceChecker
+    assert ReferenceChecker(robot, notion="passive").transition_clearance(state, [0.0, 0.5], world) == pytest.approx(c)
+    # the point mass, the same way (both engines and the reference)
+    pm = S.PointMass(0.5, 2.0, 0.2, 3.0)
+    for compiled in (True, False):
+        got = S.ICSChecker(pm, notion="passive", compiled=compiled).transition_clearance([9.8, 0.0, 0.0, 0.0], [0.0, 0.0], world)
+        assert got == pytest.approx(-0.3, abs=1e-12)
+    assert ReferenceChecker(pm, notion="passive").transition_clearance([9.8, 0.0, 0.0, 0.0], [0.0, 0.0], world) == \
+        pytest.approx(-0.3, abs=1e-12)
