@@ -160,6 +160,9 @@ def _world_ok(world: object) -> None:
     reads their raw data and nothing else."""
     if not isinstance(world, WorldModel):
         _reject("world must be a WorldModel")
+    if world.statics:
+        _reject("the world holds static polygons: certificates do not record them yet, so none is accepted "
+                "(docs/contract.md §14)")
     for i, o in enumerate(world.obstacles):
         if type(o) not in _BUILTIN:
             _reject(f"world obstacle {i} is a {type(o).__name__}: the independent checker reads only the built-in "

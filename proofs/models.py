@@ -97,7 +97,7 @@ from safety.turning import TurningBrakes
 from safety.unicycle import Unicycle
 from safety.world import WorldModel
 
-from .reference import INF, REST_SNAP, RawObstacle, _dist
+from .reference import INF, REST_SNAP, RawObstacle, _dist, polygons_signed_distance
 
 __all__ = ["HeadingReference", "BodyPath", "unicycle_displacement", "car_displacement", "gl3_panel_bound",
            "PANELS_PER_PERIOD"]
@@ -463,6 +463,12 @@ class HeadingReference:
                     s = L[g][d] * h
                     best = min(best, 0.5 * (ax + bx - s) - r - ws.xmin, 0.5 * (ay + by - s) - r - ws.ymin,
                                ws.xmax - 0.5 * (ax + bx + s) - r, ws.ymax - 0.5 * (ay + by + s) - r)
+        if world.statics:          # static polygons (T15): each disk's signed distance, 1-Lipschitz
+            sd = [[polygons_signed_distance(world.statics, px, py) for px, py in disks] for _, disks, _ in grid]
+            for g in range(len(grid) - 1):
+                for d in range(D):
+                    best = min(best, 0.5 * (sd[g][d] + sd[g + 1][d] - L[g][d] * h) - r)
+            best = min(best, min(sd[-1]) - r)
         return best - path.eps
 
     def maneuver_clearance(self, state: ArrayLike, maneuver: tuple[int, int], world: WorldModel,
@@ -508,6 +514,7 @@ class HeadingReference:
                     still = min(still, ob.window_distance(px, py, T) - r - ob.radius_at(T))
                 if ws is not None:
                     still = min(still, px - r - ws.xmin, py - r - ws.ymin, ws.xmax - px - r, ws.ymax - py - r)
+                still = min(still, polygons_signed_distance(world.statics, px, py) - r)
             clr = max(clr, still)
         return clr
 

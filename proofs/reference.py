@@ -304,7 +304,38 @@ def path_clearance(robot: PointMass, path: Path, world: WorldModel, substeps: in
                     if 0.0 < tv < path.dt:
                         out.append(pos + vel * tv + 0.5 * acc * tv * tv)
         best = min(best, min(xs) - r - ws.xmin, min(ys) - r - ws.ymin, ws.xmax - max(xs) - r, ws.ymax - max(ys) - r)
+    if world.statics:
+        # static polygons (T15): the signed distance is 1-Lipschitz; per interval with the larger
+        # endpoint speed, and the resting point exactly
+        sd = [polygons_signed_distance(world.statics, sx, sy) for _, sx, sy, _ in samples]
+        for g in range(len(samples) - 1):
+            L = max(samples[g][3], samples[g + 1][3])
+            best = min(best, 0.5 * (sd[g] + sd[g + 1] - L * h) - r)
+        best = min(best, sd[-1] - r)
     return best
+
+
+def polygon_signed_distance(vertices: Any, px: float, py: float) -> float:
+    """Signed distance of ``(px, py)`` to a closed polygon (its vertices' plain floats, read here): the
+    distance to the nearest edge, negative inside (even-odd crossing count, half-open in y)."""
+    vs = [(float(v[0]), float(v[1])) for v in vertices]
+    n = len(vs)
+    d = INF
+    inside = False
+    for k in range(n):
+        ax, ay = vs[k]
+        bx, by = vs[(k + 1) % n]
+        d = min(d, _point_segment(px, py, ax, ay, bx, by))
+        if (ay > py) != (by > py):
+            x = ax + (py - ay) * (bx - ax) / (by - ay)
+            if px < x:
+                inside = not inside
+    return -d if inside else d
+
+
+def polygons_signed_distance(statics: Any, px: float, py: float) -> float:
+    """The least signed distance of ``(px, py)`` over the static polygons (``inf`` without any)."""
+    return min([polygon_signed_distance(p.vertices, px, py) for p in statics] + [INF])
 
 
 class ReferenceChecker:
@@ -417,6 +448,7 @@ class ReferenceChecker:
             ws = world.workspace
             if ws is not None:
                 still = min(still, s[0] - r - ws.xmin, s[1] - r - ws.ymin, ws.xmax - s[0] - r, ws.ymax - s[1] - r)
+            still = min(still, polygons_signed_distance(world.statics, s[0], s[1]) - r)
             c = max(c, still)
         return c
 

@@ -10,6 +10,9 @@ clearance bound ``c(e)`` is the least of
 * **walls**: for each live interval and disk, each coordinate's least value on the interval is at
   least ``(x_g + x_{g+1} - L_d h) / 2`` (``|x'| <= L_d``), and the resting centres exactly, against
   the workspace shrunk by ``r_A``;
+* **static polygons** (T15): as the walls, with each disk's signed distance ``sd`` to the
+  polygons (1-Lipschitz): ``(sd_g + sd_{g+1} - L_d h) / 2 - r_A`` per live interval, and the resting
+  disks exactly;
 * **rest phase** (notion ``"ics"``): the exact distance from each resting centre to each obstacle's
   trace after the stop, minus ``r_A`` + its largest radius ahead (T2);
 
@@ -104,11 +107,31 @@ def stops(chk: Any, plan: ManeuverPlan, idx: np.ndarray) -> np.ndarray:
     return chk.robot.footprint(end[:, 0], end[:, 1], end[:, 2])
 
 
+def statics(chk: Any, smp: BodySamples, world: Any, per_interval: bool = False) -> np.ndarray:
+    """The static polygons' bound (T15) of each path (C,), or per interval (C, G-1) with the resting
+    disks' exact clearance in every column; without ``eps``. ``inf`` without polygons."""
+    from .static import statics_clearance
+    C, G, D = smp.pos.shape[0], smp.pos.shape[1], smp.pos.shape[2]
+    if not world.statics:
+        return np.full((C, max(G - 1, 0)), INF) if per_interval else np.full(C, INF)
+    r = chk.robot.radius
+    h = chk.robot.dt / chk.substeps
+    rest = (statics_clearance(world.statics, smp.stops.reshape(C * D, 2)).reshape(C, D) - r).min(axis=1)
+    if G <= 1:
+        return np.full((C, 0), INF) if per_interval else rest
+    sd = statics_clearance(world.statics, smp.pos.reshape(C * G * D, 2)).reshape(C, G, D)
+    b = (0.5 * (sd[:, :-1] + sd[:, 1:] - smp.lspeed * h) - r).min(axis=2)
+    b = np.where(smp.live, b, INF)
+    if per_interval:
+        return np.minimum(b, rest[:, None])
+    return np.minimum(b.min(axis=1), rest)
+
+
 def clearances(chk: Any, plan: ManeuverPlan, idx: np.ndarray, world: Any, frame: Any, rest_phase: bool = True,
                smp: BodySamples | None = None) -> np.ndarray:
     """``c(e)`` of rows ``idx`` (module docstring), ``eps`` subtracted."""
     smp = samples(chk, plan, idx) if smp is None else smp
-    clr = np.minimum(moving(chk, smp, frame), walls(chk, smp, world))
+    clr = np.minimum(np.minimum(moving(chk, smp, frame), walls(chk, smp, world)), statics(chk, smp, world))
     if rest_phase:
         clr = np.minimum(clr, rest(chk, plan, idx, smp.stops, world, frame, float(smp.eps.max(initial=0.0))))
     return clr - smp.eps
@@ -120,12 +143,13 @@ def failure_times(chk: Any, plan: ManeuverPlan, world: Any, frame: Any, rest_pha
     idx = np.arange(plan.n_periods.shape[0])
     smp = samples(chk, plan, idx)
     h = chk.robot.dt / chk.substeps
-    per = np.minimum(moving(chk, smp, frame, per_interval=True), walls(chk, smp, world, per_interval=True))
+    per = np.minimum(np.minimum(moving(chk, smp, frame, per_interval=True), walls(chk, smp, world, per_interval=True)),
+                     statics(chk, smp, world, per_interval=True))
     bad = (per - smp.eps[:, None] <= chk.margin) & smp.live
     G1 = per.shape[1]
     out = np.where(bad.any(axis=1), frame.t0 + np.argmax(bad, axis=1) * h, INF) if G1 else np.full(len(idx), INF)
-    if G1 == 0 and world.workspace is not None:
-        out = np.where(walls(chk, smp, world) - smp.eps <= chk.margin, frame.t0, out)
+    if G1 == 0 and (world.workspace is not None or world.statics):
+        out = np.where(np.minimum(walls(chk, smp, world), statics(chk, smp, world)) - smp.eps <= chk.margin, frame.t0, out)
     if rest_phase:
         r = rest(chk, plan, idx, smp.stops, world, frame, float(smp.eps.max(initial=0.0))) - smp.eps
         out = np.where(np.isinf(out) & (r <= chk.margin), frame.t0 + plan.n_periods * chk.robot.dt, out)

@@ -285,6 +285,10 @@ def certify(checker: ICSChecker, state: ArrayLike, control: ArrayLike, world: Wo
             raise InvalidInputError(f"world.obstacles[{i}]", type(o).__name__, "a LinearPrediction, SampledPrediction "
                                     "or PeriodicPrediction: a certificate is checked independently from the raw data "
                                     "of these kinds only (a user-defined prediction can be checked, not certified)")
+    if world.statics:
+        raise InvalidInputError("world.statics", f"{len(world.statics)} polygons", "a world without static polygons: "
+                                "a certificate cannot record them yet (checking with them works; certificates for "
+                                "them are the next step of docs/contract.md §14)")
     if hint is not None:
         hint = checker.maneuvers.validate(hint)
     checker._in_range(s)

@@ -374,6 +374,8 @@ class ICSChecker:
         ``(B, w, R, rho, R_rest, has_ws, ws, trace data)`` (cached per model; ``w`` the speed bounds plus
         growth rates from model time ``at dt`` on, ``rho`` the radii's growth on the grid, ``R_rest``
         what the rest phase must clear), or None when it cannot be packed."""
+        if world.statics:          # static polygons: the vectorised engines (T15); compiled: next slice
+            return None
         key = ("compiled", self.robot.dt, self.substeps, self.robot.radius, at, self.notion)
         got = world._cache.get(key)
         if got is not None and got[0] >= periods:       # the hot path: nothing to prepare
@@ -649,6 +651,10 @@ class ICSChecker:
                     bad = live & (bound <= self.margin)
                     first = np.where(bad.any(axis=1), times[np.argmax(bad, axis=1)], np.inf)
                     t_fail = np.minimum(t_fail, first)
+                if world.statics:                               # static polygons, interval by interval
+                    b = static_bounds(world.statics, pos, lspeed, live, h, self.robot.radius)
+                    bad = live & (b <= self.margin)
+                    t_fail = np.minimum(t_fail, np.where(bad.any(axis=1), times[np.argmax(bad, axis=1)], np.inf))
                 # walls, period by period
                 if world.workspace is not None:
                     for p in range(P):
@@ -656,8 +662,12 @@ class ICSChecker:
                                            np.ones(len(idx), int), plan.admitted[idx], plan.starts[p + 1, idx, :2])
                         bad = (self._walls(sub, np.arange(len(idx)), world) <= self.margin) & (n > p)
                         t_fail = np.where(bad, np.minimum(t_fail, p * dt), t_fail)
-            elif world.workspace is not None:
-                bad = self._walls(plan, idx, world) <= self.margin
+            else:
+                bad = np.zeros(len(idx), bool)
+                if world.workspace is not None:
+                    bad |= self._walls(plan, idx, world) <= self.margin
+                if world.statics:
+                    bad |= static_rest(world.statics, plan.stops[idx], self.robot.radius) <= self.margin
                 t_fail = np.where(bad, 0.0, t_fail)
             if rest:
                 r = self._rest(plan, idx, world, frame)
@@ -961,8 +971,15 @@ class ICSChecker:
                     bound = np.where(live[ci], bound, np.inf).min(axis=1)                       # (K,)
                     np.minimum.at(clr, ci, bound)
             clr = np.minimum(clr, self._walls(plan, idx, world))
-        elif world.workspace is not None:
-            clr = np.minimum(clr, self._walls(plan, idx, world))
+            if world.statics:                                   # static polygons (T15): like walls
+                b = static_bounds(world.statics, pos, lspeed, live, h, self.robot.radius)
+                clr = np.minimum(clr, np.minimum(b.min(axis=1), static_rest(world.statics, plan.stops[idx],
+                                                                          self.robot.radius)))
+        else:
+            if world.workspace is not None:
+                clr = np.minimum(clr, self._walls(plan, idx, world))
+            if world.statics:
+                clr = np.minimum(clr, static_rest(world.statics, plan.stops[idx], self.robot.radius))
         if rest:
             clr = np.minimum(clr, self._rest(plan, idx, world, frame))
         return clr
@@ -1040,13 +1057,34 @@ def _speeds_from(world: WorldModel, t0: float) -> np.ndarray:
 
 
 def wall_clearance(radius: float, point: NDArray[np.float64], world: WorldModel) -> float:
-    """Exact clearance [m] of a disk of ``radius`` resting at ``point`` from the walls of ``world``
-    (``inf`` without a workspace)."""
+    """Exact clearance [m] of a disk of ``radius`` resting at ``point`` from the walls and the static
+    polygons of ``world`` (``inf`` without either)."""
     ws = world.workspace
+    out = float("inf")
+    if world.statics:
+        out = float(static_rest(world.statics, np.asarray(point, float)[None, :2], radius)[0])
     if ws is None:
-        return float("inf")
+        return out
     x, y = float(point[0]), float(point[1])
-    return min(x - radius - ws.xmin, y - radius - ws.ymin, ws.xmax - x - radius, ws.ymax - y - radius)
+    return min(out, x - radius - ws.xmin, y - radius - ws.ymin, ws.xmax - x - radius, ws.ymax - y - radius)
+
+
+def static_bounds(statics: tuple, pos: np.ndarray, lspeed: np.ndarray, live: np.ndarray, h: float,
+                  radius: float) -> np.ndarray:
+    """The static polygons' bound (T15) on each sample interval (C, G-1) of paths sampled at ``pos``
+    (C, G, 2) with speed bounds ``lspeed`` (C, G-1): ``(sd_g + sd_{g+1} - L h) / 2 - r`` with ``sd`` the
+    least signed distance to the polygons (1-Lipschitz); ``inf`` where not ``live``."""
+    from .static import statics_clearance
+    C, G = pos.shape[0], pos.shape[1]
+    sd = statics_clearance(statics, pos.reshape(C * G, 2)).reshape(C, G)
+    b = 0.5 * (sd[:, :-1] + sd[:, 1:] - lspeed * h) - radius
+    return np.where(live, b, np.inf)
+
+
+def static_rest(statics: tuple, points: np.ndarray, radius: float) -> np.ndarray:
+    """Exact clearance (P,) of disks of ``radius`` resting at ``points`` (P, 2) from the polygons."""
+    from .static import statics_clearance
+    return statics_clearance(statics, np.asarray(points, float).reshape(-1, 2)) - radius
 
 
 def stationary_clearance(robot: PointMass, point: NDArray[np.float64], world: WorldModel, T: float) -> float:
@@ -1073,6 +1111,8 @@ def stationary_clearance(robot: PointMass, point: NDArray[np.float64], world: Wo
     if ws is not None:
         x, y, rad = float(point[0]), float(point[1]), robot.radius
         best = min(best, x - rad - ws.xmin, y - rad - ws.ymin, ws.xmax - x - rad, ws.ymax - y - rad)
+    if world.statics:
+        best = min(best, float(static_rest(world.statics, np.asarray(point, float)[None, :2], robot.radius)[0]))
     return best
 
 

@@ -35,10 +35,11 @@ from .errors import InvalidInputError
 from .bicycle import Bicycle
 from .model import HeadingModel
 from .robot import PointMass
+from .static import StaticPolygon
 from .unicycle import Unicycle
 from .world import prediction_from_dict, LinearPrediction, PeriodicPrediction, Prediction, SampledPrediction, WorldModel, Workspace
 
-__all__ = ["robots", "unicycles", "bicycles", "any_robots", "workspaces", "linear_predictions", "sampled_predictions", "periodic_predictions",
+__all__ = ["robots", "unicycles", "bicycles", "any_robots", "static_polygons", "workspaces", "linear_predictions", "sampled_predictions", "periodic_predictions",
            "predictions", "uncertain", "worlds", "states", "non_ics_states", "controls", "data"]
 
 data = st.data
@@ -215,14 +216,39 @@ def uncertain(prediction: Prediction, growth: float, max_radius: float | None) -
     return prediction_from_dict(d)
 
 
+def static_polygons(region: object = DEFAULT_REGION, max_vertices: int = 8,
+                    size: tuple[float, float] = (0.3, 4.0)) -> st.SearchStrategy[StaticPolygon]:
+    """Simple polygons inside ``region`` [m], convex or not: star-shaped around a centre, 3 to
+    ``max_vertices`` vertices at increasing angles and radii in ``size`` (docs/contract.md §14).
+    Raises :class:`InvalidInputError` for a bad argument."""
+    x0, y0, x1, y1 = _region(region)
+    nv = V.integer("max_vertices", max_vertices, minimum=3)
+    lo, hi = _range("size", *size, positive=True)
+
+    @st.composite
+    def build(draw: st.DrawFn) -> StaticPolygon:
+        n = draw(st.integers(3, nv))
+        cx, cy = draw(_fl(x0, x1)), draw(_fl(y0, y1))
+        gaps = [draw(_fl(0.2, 1.0)) for _ in range(n)]
+        tot = sum(gaps)
+        ang, a = [], draw(_fl(0.0, 2 * math.pi))
+        for g in gaps:
+            ang.append(a)
+            a += 2 * math.pi * g / tot
+        rad = [draw(_fl(lo, hi)) for _ in range(n)]
+        return StaticPolygon([[cx + r * math.cos(t), cy + r * math.sin(t)] for r, t in zip(rad, ang)])
+    return build()
+
+
 def worlds(region: object = DEFAULT_REGION, max_obstacles: int = 4, max_speed: float = 5.0,
            kinds: tuple[str, ...] = KINDS, walls: bool | None = None,
            radius: tuple[float, float] = (0.3, 2.0), growth: tuple[float, float] | None = None,
-           uncapped: bool = False) -> st.SearchStrategy[WorldModel]:
+           uncapped: bool = False, max_polygons: int = 0) -> st.SearchStrategy[WorldModel]:
     """World models of up to ``max_obstacles`` predictions; ``walls`` True/False forces the
     workspace on/off (``None``: either). ``growth`` (low, high) [m/s]: uncertain predictions whose
     radius grows at a rate drawn from it (0 allowed), capped at 0 to 3 m more than the radius (or,
-    with ``uncapped``, sometimes not capped at all); docs/contract.md §12.1. Raises
+    with ``uncapped``, sometimes not capped at all); docs/contract.md §12.1. ``max_polygons``: up to
+    that many static polygons beside them (:func:`static_polygons`, §14). Raises
     :class:`InvalidInputError` for a bad argument."""
     reg = _region(region)
     n = V.integer("max_obstacles", max_obstacles, minimum=0)
@@ -233,6 +259,9 @@ def worlds(region: object = DEFAULT_REGION, max_obstacles: int = 4, max_speed: f
         base = st.builds(lambda o, g, c: uncertain(o, g, None if c is None else o.radius + c),
                          base, st.just(0.0) | _fl(lo, hi), caps)
     obs = st.lists(base, max_size=n)
+    npoly = V.integer("max_polygons", max_polygons, minimum=0)
+    if npoly:
+        obs = st.builds(lambda a, b: a + b, obs, st.lists(static_polygons(reg), max_size=npoly))
     if walls is None:
         ws = workspaces(reg)
     elif walls:

@@ -652,11 +652,16 @@ class WorldModel:
     """The predicted world at decision time: obstacle predictions and a workspace (or ``None``, the
     unbounded plane); docs/contract.md §3.3, the paper's world model (§IV, Fig. 5).
 
+    ``obstacles`` may also hold static polygons (:class:`safety.StaticPolygon`, docs/contract.md
+    §14): they are kept apart, in :attr:`statics` (``obstacles`` holds the predictions only).
+
     Raises :class:`InvalidInputError` unless ``obstacles`` is an iterable of :class:`Prediction`
-    (at most ``MAX_OBSTACLES``) and ``workspace`` a :class:`Workspace` or None."""
+    and :class:`StaticPolygon` objects (at most ``MAX_OBSTACLES`` of each) and ``workspace`` a
+    :class:`Workspace` or None."""
 
     obstacles: tuple[Prediction, ...]
     workspace: Workspace | None = None
+    statics: tuple = ()
     _digest: list = field(default_factory=list, repr=False, compare=False)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -666,14 +671,20 @@ class WorldModel:
             obs = tuple(cast("Iterable[object]", obstacles))
         except TypeError:
             raise InvalidInputError("world.obstacles", obstacles, "an iterable of Prediction objects") from None
-        if len(obs) > LIM.MAX_OBSTACLES:
-            raise InvalidInputError("world.obstacles", f"{len(obs)} obstacles", f"at most {LIM.MAX_OBSTACLES} obstacles")
+        from .static import StaticPolygon
+        statics = tuple(o for o in obs if isinstance(o, StaticPolygon))
+        obs = tuple(o for o in obs if not isinstance(o, StaticPolygon))
+        if len(obs) > LIM.MAX_OBSTACLES or len(statics) > LIM.MAX_OBSTACLES:
+            raise InvalidInputError("world.obstacles", f"{len(obs)} predictions and {len(statics)} polygons",
+                                    f"at most {LIM.MAX_OBSTACLES} of each")
         for i, o in enumerate(obs):
             if not isinstance(o, Prediction):
-                raise InvalidInputError(f"world.obstacles[{i}]", o, "a Prediction (e.g. LinearPrediction)")
+                raise InvalidInputError(f"world.obstacles[{i}]", o, "a Prediction (e.g. LinearPrediction) or a "
+                                        "StaticPolygon")
         if workspace is not None and not isinstance(workspace, Workspace):
             raise InvalidInputError("world.workspace", workspace, "a Workspace or None")
         object.__setattr__(self, "obstacles", obs)
+        object.__setattr__(self, "statics", statics)
         object.__setattr__(self, "workspace", workspace)
         object.__setattr__(self, "_digest", [])
         object.__setattr__(self, "_cache", {})  # the fast engine's per-model data (never semantic)
@@ -699,20 +710,37 @@ class WorldModel:
         kernel theorem needs, docs/contract.md §6): every prediction's :meth:`Prediction.shifted`.
         Raises :class:`InvalidInputError` unless ``0 <= dt <= MAX_TIME``."""
         dt = _shift(dt)
-        return WorldModel([o.shifted(dt) for o in self.obstacles], self.workspace)
+        return WorldModel([o.shifted(dt) for o in self.obstacles] + list(self.statics), self.workspace)
 
     def to_dict(self) -> dict:
         """``{"obstacles": [prediction records], "workspace": record or None}`` (JSON-ready, exact:
         floats round-trip); see :meth:`from_dict`."""
-        return {"obstacles": [o.to_dict() for o in self.obstacles],
-                "workspace": None if self.workspace is None else self.workspace.to_dict()}
+        d = {"obstacles": [o.to_dict() for o in self.obstacles],
+             "workspace": None if self.workspace is None else self.workspace.to_dict()}
+        if self.statics:               # only then: a world without polygons keeps its Part I record
+            d["statics"] = [p.to_dict() for p in self.statics]
+        return d
 
     @classmethod
     def from_dict(cls, d: object) -> "WorldModel":
         """Inverse of :meth:`to_dict`, read strictly (raises :class:`InvalidInputError` naming the field)."""
-        _keys("world", d, {"obstacles", "workspace"})
+        if not (isinstance(d, dict) and "statics" in d):
+            _keys("world", d, {"obstacles", "workspace"})
+        else:
+            _keys("world", d, {"obstacles", "workspace", "statics"})
         assert isinstance(d, dict)
         obs, ws = d["obstacles"], d["workspace"]
+        from .static import StaticPolygon
+        polys = d.get("statics", [])
+        if not isinstance(polys, list) or len(polys) > LIM.MAX_OBSTACLES:
+            raise InvalidInputError("world.statics", type(polys).__name__, f"a list of at most {LIM.MAX_OBSTACLES} "
+                                    "polygon records")
+        statics = []
+        for i, q in enumerate(polys):
+            try:
+                statics.append(StaticPolygon.from_dict(q))
+            except InvalidInputError as e:
+                raise InvalidInputError(f"world.statics[{i}]", e.value, f"a valid polygon record ({e})") from None
         if not isinstance(obs, list):
             raise InvalidInputError("world.obstacles", obs, "a list of prediction records")
         if len(obs) > LIM.MAX_OBSTACLES:
@@ -723,7 +751,7 @@ class WorldModel:
                 preds.append(prediction_from_dict(o))
             except InvalidInputError as e:
                 raise InvalidInputError(f"world.obstacles[{i}]", e.value, f"a valid prediction record ({e})") from None
-        return cls(preds, None if ws is None else Workspace.from_dict(ws))
+        return cls(preds + statics, None if ws is None else Workspace.from_dict(ws))
 
     def digest(self) -> str:
         """SHA-256 of a canonical binary form of :meth:`to_dict` (keys sorted, every number as
@@ -741,6 +769,9 @@ class WorldModel:
                 parts.append(b"]")
             else:
                 _canonical([], parts)
+            if self.statics:          # keys in sorted order: obstacles, statics, workspace
+                parts.append(b"statics:")
+                _canonical([{"kind": "polygon", "vertices": p.vertices} for p in self.statics], parts)
             parts.append(b"workspace:")
             _canonical(None if self.workspace is None else self.workspace.to_dict(), parts)
             parts.append(b"}")
@@ -750,8 +781,11 @@ class WorldModel:
     def _digest_generic(self) -> str:
         """:meth:`digest` by the generic encoder alone (the definition; for tests)."""
         parts: list[bytes] = []
-        _canonical({"obstacles": [_raw(o) for o in self.obstacles],
-                    "workspace": None if self.workspace is None else self.workspace.to_dict()}, parts)
+        d: dict = {"obstacles": [_raw(o) for o in self.obstacles],
+                   "workspace": None if self.workspace is None else self.workspace.to_dict()}
+        if self.statics:
+            d["statics"] = [{"kind": "polygon", "vertices": p.vertices} for p in self.statics]
+        _canonical(d, parts)
         return hashlib.sha256(b"".join(parts)).hexdigest()
 
 

@@ -96,6 +96,15 @@ class NLVO(Scheme):
             clr = np.minimum(clr, bound.min(axis=1))
             bad = bound <= self.margin
             fail = np.minimum(fail, np.where(bad.any(axis=1), t[np.argmax(bad, axis=1)], np.inf))
+        if world.statics:
+            # static polygons: the signed distance is 1-Lipschitz, the centre moves at |v| (T15)
+            from safety.static import statics_clearance
+            C, G = pos.shape[0], pos.shape[1]
+            sd = statics_clearance(world.statics, pos.reshape(C * G, 2)).reshape(C, G)
+            bound = 0.5 * (sd[:, :-1] + sd[:, 1:] - speed[:, None] * hs[None, :]) - self.robot.radius
+            clr = np.minimum(clr, bound.min(axis=1))
+            bad = bound <= self.margin
+            fail = np.minimum(fail, np.where(bad.any(axis=1), t[np.argmax(bad, axis=1)], np.inf))
         ws = world.workspace
         if ws is not None:
             r = self.robot.radius
@@ -123,7 +132,7 @@ class NLVO(Scheme):
         cands = self.ordered(s, g)
         vel = next_velocities(self.robot, s, cands)
         starts = self._starts(s)
-        if self.compiled and len(starts) == 1:
+        if self.compiled and len(starts) == 1 and not world.statics:
             from ._kernels import nlvo_scan
             t = self._times()
             r = self.robot.radius

@@ -1,0 +1,216 @@
+"""Static polygons (docs/contract.md §14, first slice): the geometry against shapely, bad input, the
+world model's record and digest, both engines against the reference, dense-simulation soundness with
+exact polygon distances, a concave corner cut between samples, a wall at the braking distance, a robot
+starting in contact, the kernel theorem with polygons, and the certificate layers refusing them."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+import proofs
+import safety as S
+from safety import strategies as sst
+from safety.static import MAX_POLYGON_VERTICES
+
+shapely = pytest.importorskip("shapely")
+from shapely.geometry import Point, Polygon  # noqa: E402
+
+PM = S.PointMass(0.5, 2.0, 0.1, 3.0)
+UNI = S.Unicycle(0.5, 2.0, 1.5, 0.1, 3.0)
+CAR = S.Bicycle(0.6, 2.5, 2.0, 0.5, 0.1, 3.0, footprint=(0.0, 1.5))
+
+
+@settings(max_examples=100, deadline=None)
+@given(sst.static_polygons(), st.lists(st.tuples(st.floats(-5, 25), st.floats(-5, 25)), min_size=1, max_size=20))
+def test_signed_distance_equals_shapely(poly, pts):
+    shp = Polygon(poly.vertices)
+    assert shp.is_valid
+    sd = poly.signed_distances(np.array(pts))
+    for (x, y), d in zip(pts, sd):
+        want = shp.exterior.distance(Point(x, y))
+        assert abs(abs(d) - want) <= 1e-9
+        if want > 1e-9:
+            assert (d < 0) == shp.contains(Point(x, y))
+
+
+@pytest.mark.parametrize("verts, why", [
+    ([[0, 0], [2, 2], [2, 0], [0, 1]], "simple"),              # a bow tie with non-zero area
+    ([[0, 0], [1, 0], [1, 1], [1, 0], [0, 1]], "simple"),      # a repeated vertex (edge folds back)
+    ([[0, 0], [1, 0]], "3 to"),
+    ([[0, 0], [1, 0], [2, 0]], "positive area"),
+    ([[0, 0], [1, float("nan")], [0, 1]], "finite"),
+    ([[0, 0], [1, "0"], [0, 1]], "real numbers"),
+    ([[0, 0], [1e5, 0], [0, 1]], "magnitude"),
+])
+def test_bad_polygons_are_refused(verts, why):
+    with pytest.raises(S.InvalidInputError) as e:
+        S.StaticPolygon(verts)
+    assert why in str(e.value)
+
+
+def test_too_many_vertices_and_bad_records():
+    n = MAX_POLYGON_VERTICES + 1
+    circle = [[10 * math.cos(2 * math.pi * k / n), 10 * math.sin(2 * math.pi * k / n)] for k in range(n)]
+    with pytest.raises(S.InvalidInputError):
+        S.StaticPolygon(circle)
+    with pytest.raises(S.InvalidInputError):
+        S.WorldModel.from_dict({"obstacles": [], "workspace": None, "statics": [{"kind": "polygon"}]})
+    with pytest.raises(S.InvalidInputError):
+        S.WorldModel.from_dict({"obstacles": [], "workspace": None, "statics": "no"})
+
+
+def test_world_record_and_digest():
+    poly = S.StaticPolygon([[0, 0], [2, 0], [2, 2], [1, 1], [0, 2]])
+    lin = S.LinearPrediction((5, 5), (1, 0), 0.5)
+    w = S.WorldModel([lin, poly], S.Workspace(-10, -10, 10, 10))
+    assert w.obstacles == (lin,) and w.statics == (poly,)
+    back = S.WorldModel.from_dict(w.to_dict())
+    assert back.statics == w.statics and back.digest() == w.digest() == w._digest_generic()
+    plain = S.WorldModel([lin], S.Workspace(-10, -10, 10, 10))
+    assert "statics" not in plain.to_dict() and plain.digest() != w.digest()
+    moved = S.WorldModel([lin, S.StaticPolygon([[0, 0], [2, 0], [2, 2], [1, 1.0001], [0, 2]])], w.workspace)
+    assert moved.digest() != w.digest()
+    assert w.shifted(1.0).statics == (poly,)
+
+
+@settings(max_examples=120, deadline=None)
+@given(st.sampled_from([PM, UNI, CAR]), sst.worlds(max_obstacles=2, max_polygons=3), st.sampled_from(["ics", "passive"]),
+       st.data())
+def test_fast_equals_reference_with_polygons(robot, world, notion, data):
+    fam = S.BrakingManeuvers(8, 3) if robot is PM else S.TurningBrakes(5, 3)
+    fast = S.ICSChecker(robot, fam, notion=notion)
+    ref = proofs.ReferenceChecker(robot, fam, notion=notion)
+    s = data.draw(sst.states(robot, world))
+    m = data.draw(st.sampled_from(fam.maneuvers))
+    cf, cr = fast.maneuver_clearance(s, m, world), ref.maneuver_clearance(s, m, world)
+    # the fast clearance is exact or a lower bound already above the margin (its broad phase)
+    assert cf <= cr + 1e-7 * (1 + abs(cr)) or math.isinf(cr)
+    assert (cf > fast.margin) == (cr > fast.margin) or abs(cr - fast.margin) < 1e-6
+    u = data.draw(sst.controls(robot))
+    tf, tr = fast.transition_clearance(s, u, world), ref.transition_clearance(s, u, world)
+    assert tf <= tr + 1e-7 * (1 + abs(tr)) or math.isinf(tr)
+    assert (tf > fast.margin) == (tr > fast.margin) or abs(tr - fast.margin) < 1e-6
+    a, b = fast.check(s, world), ref.check(s, world)
+    if a.is_ics != b.is_ics:
+        near = min(abs(ref.maneuver_clearance(s, mm, world) - fast.margin) for mm in fam.maneuvers)
+        assert near < 1e-6
+
+
+def _dense_positions(robot, fam, s, maneuver, T, n=4000):
+    """The robot's disk centres at n + 1 times on [0, T] along the maneuver (the models' own flows,
+    checked against CasADi elsewhere), shape (n + 1, D, 2)."""
+    times = np.linspace(0.0, T, n + 1)
+    if robot is PM:
+        return fam.positions(robot, s, maneuver, times)[:, None, :]
+    plan = fam.plan(robot, s)
+    i = fam.index(maneuver)
+    k = int(plan.n_periods[i])
+    per = np.minimum((times // robot.dt).astype(int), k)
+    st_ = plan.starts[per, i]
+    u = np.zeros((len(times), 2))
+    if k:
+        u = np.where((per < k)[:, None], plan.controls[np.minimum(per, k - 1), i], 0.0)
+    tau = np.where(per < k, times - per * robot.dt, 0.0)
+    X, Y, TH, _ = robot.advance(st_[:, 0], st_[:, 1], st_[:, 2], st_[:, 3], u[:, 0], u[:, 1], tau)
+    return robot.footprint(X, Y, TH)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.sampled_from([PM, UNI, CAR]), sst.worlds(max_obstacles=0, max_polygons=4, walls=False), st.data())
+def test_every_witness_clears_the_polygons_in_dense_simulation(robot, world, data):
+    fam = S.BrakingManeuvers(8, 3) if robot is PM else S.TurningBrakes(5, 3)
+    chk = S.ICSChecker(robot, fam)
+    s = data.draw(sst.states(robot, world))
+    v = chk.check(s, world)
+    if v.is_ics or not world.statics:
+        return
+    shp = [Polygon(p.vertices) for p in world.statics]
+    T = 12.0
+    pos = _dense_positions(robot, fam, s, v.witness, T)
+    worst = min(p.distance(Point(x, y)) - (1e9 if p.contains(Point(x, y)) else 0.0)
+                for p in shp for q in pos[::10] for x, y in q)
+    # exact polygon distances on a dense grid, the rest phase included (T covers every stop here)
+    assert worst >= robot.radius - 1e-6
+
+
+def test_a_concave_corner_cut_between_samples_is_not_certified():
+    """A thin spike whose tip enters the straight path by 1 mm midway between two samples: every sample
+    clears it, the path does not. The straight brake from (0, 0) at 3 m/s along x is refused; with the
+    tip 6 cm lower it is certified."""
+    fam = S.BrakingManeuvers(1, 0)
+    chk = S.ICSChecker(PM, fam)
+    s = [0.0, 0.0, 3.0, 0.0]
+    h = PM.dt / 4
+    x_mid = 3.0 * 2.5 * h - 0.5 * 2.0 * (2.5 * h) ** 2            # the centre midway between samples 2 and 3
+    for dip, certified in ((0.001, False), (-0.06, True)):
+        tip_y = -(PM.radius - dip)                                # the tip's depth under the path
+        spike = S.StaticPolygon([[x_mid - 0.01, -3.0], [x_mid + 0.01, -3.0], [x_mid, tip_y]])
+        world = S.WorldModel([spike])
+        samples = fam.positions(PM, s, (0, 0), np.arange(0, 5) * h)
+        assert np.all(spike.signed_distances(samples) > PM.radius)          # every sample clears
+        assert (chk.maneuver_clearance(s, (0, 0), world) > chk.margin) == certified
+        assert (proofs.ReferenceChecker(PM, fam).maneuver_clearance(s, (0, 0), world) > chk.margin) == certified
+
+
+@pytest.mark.parametrize("robot", [PM, UNI, CAR], ids=["point", "unicycle", "car"])
+def test_a_wall_exactly_at_the_braking_distance(robot):
+    """Braking straight from 2 m/s at 2 m/s^2 stops after 1 m; a wall polygon touching the stopped
+    disk is a collision (touching counts), 5 cm further it is clear."""
+    s = [0.0, 0.0, 2.0, 0.0] if robot is PM else [0.0, 0.0, 0.0, 2.0]
+    fam = S.BrakingManeuvers(1, 0) if robot is PM else S.TurningBrakes(1, 0)
+    reach = 1.0 + robot.radius + (max(robot.offsets) if robot is not PM else 0.0)
+    for gap, safe in ((0.0, False), (0.05, True)):
+        x = reach + gap
+        wall = S.StaticPolygon([[x, -5], [x + 1, -5], [x + 1, 5], [x, 5]])
+        v = S.ICSChecker(robot, fam).check(s, S.WorldModel([wall]))
+        assert v.is_ics != safe
+
+
+@pytest.mark.parametrize("robot", [PM, UNI, CAR], ids=["point", "unicycle", "car"])
+def test_a_robot_starting_in_contact_is_ics(robot):
+    box = S.StaticPolygon([[0.2, -1], [3, -1], [3, 1], [0.2, 1]])      # the robot's disk at the origin overlaps it
+    s = [0.0, 0.0, 0.0, 0.0]
+    for notion in ("ics", "passive"):
+        assert S.ICSChecker(robot, notion=notion).check(s, S.WorldModel([box])).is_ics
+        assert S.ICSChecker(robot, notion=notion).transition_clearance(s, [0.0, 0.0], S.WorldModel([box])) < 0
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from([PM, UNI]), sst.worlds(max_obstacles=2, max_polygons=3, kinds=("linear",)), st.data())
+def test_kernel_theorem_with_polygons(robot, world, data):
+    fam = S.BrakingManeuvers(8, 3) if robot is PM else S.TurningBrakes(5, 3)
+    chk = S.ICSChecker(robot, fam)
+    s = data.draw(sst.states(robot, world))
+    v = chk.check(s, world)
+    if v.is_ics:
+        return
+    if robot is PM:
+        plan = fam.plan(robot, s)
+        u = plan.controls[0, fam.index(v.witness)] if plan.n_periods[fam.index(v.witness)] else np.zeros(2)
+    else:
+        u = fam.first_control(robot, s, v.witness)
+    assert chk.transition_clearance(s, u, world) > chk.margin
+    assert not chk.check(robot.step(s, u), world, hint=fam.tail(v.witness), at_period=1).is_ics
+
+
+def test_certificates_refuse_worlds_with_polygons_for_now():
+    poly = S.StaticPolygon([[5, -1], [6, -1], [6, 1], [5, 1]])
+    world = S.WorldModel([poly])
+    with pytest.raises(S.InvalidInputError, match="static polygons"):
+        S.certify(S.ICSChecker(PM), [0.0, 0.0, 0.0, 0.0], [0.0, 0.0], world)
+    cert = S.certify(S.ICSChecker(PM), [0.0, 0.0, 0.0, 0.0], [0.0, 0.0], S.WorldModel([]))
+    with pytest.raises(proofs.CertificateRejected, match="static polygons"):
+        proofs.check_certificate(cert, world, PM)
+
+
+def test_schemes_avoid_a_wall():
+    from schemes import ICSAvoid, NLVO, TVDW
+    wall = S.StaticPolygon([[5.0, -5], [6, -5], [6, 5], [5.0, 5]])
+    world = S.WorldModel([wall], S.Workspace(-10, -10, 10, 10))
+    for robot, s in ((PM, [0.0, 0.0, 3.0, 0.0]), (UNI, [0.0, 0.0, 0.0, 3.0])):
+        for sc in (ICSAvoid(robot), TVDW(robot), NLVO(robot)):
+            d = sc.decide(s, [8.0, 0.0], world)
+            if sc.name != "NLVO":
+                assert d.admissible and d.clearance > 0, sc.name
