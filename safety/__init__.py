@@ -24,6 +24,7 @@ from .maneuvers import BrakingManeuvers, ManeuverPlan
 from .bicycle import Bicycle, car_footprint
 from .model import HeadingModel, model_name, robot_from_dict
 from .robot import PointMass
+from .maps import OccupancyMap, load_ros_map, polygons_from_shapely
 from .static import StaticPolygon
 from .turning import TurningBrakes
 from .unicycle import Unicycle
@@ -32,7 +33,7 @@ from .world import (LinearPrediction, PeriodicPrediction, Prediction, SampledPre
 
 __all__ = [
     "__version__", "limits", "PointMass", "Unicycle", "Bicycle", "car_footprint", "HeadingModel", "TurningBrakes",
-    "robot_from_dict", "model_name", "StaticPolygon", "Workspace", "Prediction", "LinearPrediction", "SampledPrediction", "PeriodicPrediction",
+    "robot_from_dict", "model_name", "StaticPolygon", "load_ros_map", "OccupancyMap", "polygons_from_shapely", "Workspace", "Prediction", "LinearPrediction", "SampledPrediction", "PeriodicPrediction",
     "WorldModel", "prediction_from_dict", "BrakingManeuvers", "ManeuverPlan", "ICSChecker", "Verdict",
     "DEFAULT_MARGIN", "DEFAULT_SUBSTEPS", "certify", "Certificate", "Refusal", "SafetyFilter", "FilterResult", "SafetyError", "InvalidInputError",
 ]

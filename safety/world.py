@@ -672,6 +672,10 @@ class WorldModel:
         except TypeError:
             raise InvalidInputError("world.obstacles", obstacles, "an iterable of Prediction objects") from None
         from .static import StaticPolygon
+        if any(type(o).__module__.startswith("shapely") for o in obs):   # shapely (Multi)Polygons, converted
+            from .maps import polygons_from_shapely
+            obs = tuple(q for o in obs for q in (polygons_from_shapely(o) if type(o).__module__.startswith("shapely")
+                                                  else [o]))
         statics = tuple(o for o in obs if isinstance(o, StaticPolygon))
         obs = tuple(o for o in obs if not isinstance(o, StaticPolygon))
         if len(obs) > LIM.MAX_OBSTACLES or len(statics) > LIM.MAX_OBSTACLES:
