@@ -10,6 +10,8 @@
 * one ICS check for each robot model (point mass, unicycle, car; docs/contract.md §13) on the same
   worlds and positions (a unicycle or car state takes the point mass's heading and speed), with the
   ratio to the point mass;
+* the ICS check on a 4000 x 4000 cell building map (static polygons, docs/contract.md §14), alone
+  and with 23 moving obstacles;
 * ICS-AVOID among recorded people (UCY students03, ~40-60 present, docs/contract.md §15): the
   time of building the tracker model (t_F = 0, growth) plus deciding, per period of a closed
   loop, for both notions.
@@ -99,6 +101,50 @@ def model_figures(world: S.WorldModel, states, passes: int = 3) -> dict:
         base = med if base is None else base
         out[model] = {"us_median": 1e6 * med, "us_p99": 1e6 * float(np.percentile(t, 99)),
                       "ics_share": sum(chk.check(s, world).is_ics for s in sts) / len(sts), "over_point": med / base}
+    return out
+
+
+def building_grid(cells: int = 4000, room: int = 160, wall: int = 4, door: int = 24) -> np.ndarray:
+    """A ``cells x cells`` occupancy grid of square rooms (``room`` cells apart, walls ``wall`` cells
+    thick) with a doorway of ``door`` cells in the middle of every wall: the large map of the perf
+    figures (0.05 m cells: 200 m x 200 m, 8 m rooms, 1.2 m doorways)."""
+    occ = np.zeros((cells, cells), bool)
+    for k in range(0, cells, room):
+        occ[k:k + wall, :] = True
+        occ[:, k:k + wall] = True
+    for k in range(room // 2, cells, room):
+        for j in range(0, cells, room):
+            occ[max(0, j - wall // 2): j + wall, k: k + door] = False
+            occ[k: k + door, max(0, j - wall // 2): j + wall] = False
+    return occ
+
+
+def map_figures(states: int, seed: int) -> dict:
+    """The ICS check (point mass of the crowd benchmark) on the 4000 x 4000 cell building map of
+    :func:`building_grid`, alone and with 23 linear obstacles in it, states in free space; and the
+    time to merge the grid into rectangles (docs/contract.md §14). With static polygons the check
+    runs the vectorised engine (the compiled one does not take them yet)."""
+    from safety.maps import occupancy_map
+    t0 = time.perf_counter()
+    m = occupancy_map(building_grid(), 0.05)
+    build = time.perf_counter() - t0
+    rng = np.random.default_rng(seed)
+    robot = S.PointMass(0.3, 2.0, 0.1, 1.5)
+    ws = S.Workspace(0.0, 0.0, 200.0, 200.0)
+    alone = S.WorldModel(m.polygons, ws)
+    movers = [S.LinearPrediction(rng.uniform(10, 190, 2), rng.uniform(-1.5, 1.5, 2), 0.3) for _ in range(23)]
+    mixed = S.WorldModel(movers + m.polygons, ws)
+    sts = []
+    while len(sts) < states:
+        p = rng.uniform(2.0, 198.0, 2)
+        if all(q.signed_distances([p])[0] > 0.5 for q in m.polygons if np.all(np.abs(q.box_lo - p) < 20)):
+            sts.append(np.array([*p, *rng.uniform(-1.0, 1.0, 2)]))
+    out: dict = {"rectangles": len(m.polygons), "merge_s": build}
+    for name, w in (("map", alone), ("map_and_23_movers", mixed)):
+        chk = S.ICSChecker(robot)
+        t = _timed(lambda s: chk.check(s, w), sts, 3)
+        out[name] = {"us_median": 1e6 * float(np.median(t)), "us_p99": 1e6 * float(np.percentile(t, 99)),
+                     "ics_share": sum(chk.check(s, w).is_ics for s in sts) / len(sts)}
     return out
 
 
@@ -220,6 +266,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, default=Path("results"))
     p.add_argument("--crowd-steps", type=int, default=600,
                    help="closed-loop periods of ICS-AVOID on students03 per notion (0: skip)")
+    p.add_argument("--map-states", type=int, default=100,
+                   help="states of the ICS check on the 4000 x 4000 cell map (0: skip)")
     p.add_argument("--scaling-steps", type=int, default=150,
                    help="decisions per point of the obstacle-count and t_F sweeps (0: skip them)")
     a = p.parse_args(argv)
@@ -241,6 +289,8 @@ def main(argv=None) -> int:
     res["filter_tf5"] = filter_figures(cfg, a.seed, 5.0, a.steps // 2)
     if a.scaling_steps > 0:
         res["scaling"] = scaling_figures(a.seed, a.scaling_steps)
+    if a.map_states > 0:
+        res["map_4000"] = map_figures(a.map_states, a.seed)
     if a.crowd_steps > 0:
         res["crowd_students03"] = crowd_figures("students03", a.crowd_steps)
     print("| ICS check | fast median (us) | fast p99 (us) | numpy engine median (us) | reference median (us) "
@@ -277,6 +327,14 @@ def main(argv=None) -> int:
         for axis in ("obstacles", "t_f"):
             for k, r in res["scaling"][axis].items():
                 print(f"| {axis} | {k} | {r['ms_median']:.2f} | {r['ms_p99']:.2f} |")
+    if "map_4000" in res:
+        r = res["map_4000"]
+        print()
+        print(f"| ICS check on a 4000 x 4000 cell map ({r['rectangles']} rectangles, merged in {r['merge_s']:.2f} s; "
+              "vectorised engine) | median (us) | p99 (us) | ICS_E share |")
+        print("|---|---|---|---|")
+        for k in ("map", "map_and_23_movers"):
+            print(f"| {k} | {r[k]['us_median']:.0f} | {r[k]['us_p99']:.0f} | {r[k]['ics_share']:.1%} |")
     if "crowd_students03" in res:
         print()
         print("| ICS-AVOID on students03 (t_F = 0, growth 0.5 m/s), model + decision | median (ms) | p99 (ms) "

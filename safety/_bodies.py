@@ -116,10 +116,12 @@ def statics(chk: Any, smp: BodySamples, world: Any, per_interval: bool = False) 
         return np.full((C, max(G - 1, 0)), INF) if per_interval else np.full(C, INF)
     r = chk.robot.radius
     h = chk.robot.dt / chk.substeps
-    rest = (statics_clearance(world.statics, smp.stops.reshape(C * D, 2)).reshape(C, D) - r).min(axis=1)
+    pad = r + 1.0 + float(smp.lspeed.max(initial=0.0)) * h + float(smp.eps.max(initial=0.0))   # broad phase (T15)
+    rest = (statics_clearance(world.statics, smp.stops.reshape(C * D, 2), pad, world._cache).reshape(C, D)
+            - r).min(axis=1)
     if G <= 1:
         return np.full((C, 0), INF) if per_interval else rest
-    sd = statics_clearance(world.statics, smp.pos.reshape(C * G * D, 2)).reshape(C, G, D)
+    sd = statics_clearance(world.statics, smp.pos.reshape(C * G * D, 2), pad, world._cache).reshape(C, G, D)
     b = (0.5 * (sd[:, :-1] + sd[:, 1:] - smp.lspeed * h) - r).min(axis=2)
     b = np.where(smp.live, b, INF)
     if per_interval:

@@ -652,7 +652,7 @@ class ICSChecker:
                     first = np.where(bad.any(axis=1), times[np.argmax(bad, axis=1)], np.inf)
                     t_fail = np.minimum(t_fail, first)
                 if world.statics:                               # static polygons, interval by interval
-                    b = static_bounds(world.statics, pos, lspeed, live, h, self.robot.radius)
+                    b = static_bounds(world.statics, pos, lspeed, live, h, self.robot.radius, world._cache)
                     bad = live & (b <= self.margin)
                     t_fail = np.minimum(t_fail, np.where(bad.any(axis=1), times[np.argmax(bad, axis=1)], np.inf))
                 # walls, period by period
@@ -972,14 +972,14 @@ class ICSChecker:
                     np.minimum.at(clr, ci, bound)
             clr = np.minimum(clr, self._walls(plan, idx, world))
             if world.statics:                                   # static polygons (T15): like walls
-                b = static_bounds(world.statics, pos, lspeed, live, h, self.robot.radius)
+                b = static_bounds(world.statics, pos, lspeed, live, h, self.robot.radius, world._cache)
                 clr = np.minimum(clr, np.minimum(b.min(axis=1), static_rest(world.statics, plan.stops[idx],
-                                                                          self.robot.radius)))
+                                                                          self.robot.radius, world._cache)))
         else:
             if world.workspace is not None:
                 clr = np.minimum(clr, self._walls(plan, idx, world))
             if world.statics:
-                clr = np.minimum(clr, static_rest(world.statics, plan.stops[idx], self.robot.radius))
+                clr = np.minimum(clr, static_rest(world.statics, plan.stops[idx], self.robot.radius, world._cache))
         if rest:
             clr = np.minimum(clr, self._rest(plan, idx, world, frame))
         return clr
@@ -1070,21 +1070,23 @@ def wall_clearance(radius: float, point: NDArray[np.float64], world: WorldModel)
 
 
 def static_bounds(statics: tuple, pos: np.ndarray, lspeed: np.ndarray, live: np.ndarray, h: float,
-                  radius: float) -> np.ndarray:
+                  radius: float, cache: dict | None = None) -> np.ndarray:
     """The static polygons' bound (T15) on each sample interval (C, G-1) of paths sampled at ``pos``
     (C, G, 2) with speed bounds ``lspeed`` (C, G-1): ``(sd_g + sd_{g+1} - L h) / 2 - r`` with ``sd`` the
     least signed distance to the polygons (1-Lipschitz); ``inf`` where not ``live``."""
     from .static import statics_clearance
     C, G = pos.shape[0], pos.shape[1]
-    sd = statics_clearance(statics, pos.reshape(C * G, 2)).reshape(C, G)
+    pad = radius + 1.0 + float(lspeed.max(initial=0.0)) * h          # farther boxes cannot decide (T15)
+    sd = statics_clearance(statics, pos.reshape(C * G, 2), pad, cache).reshape(C, G)
     b = 0.5 * (sd[:, :-1] + sd[:, 1:] - lspeed * h) - radius
     return np.where(live, b, np.inf)
 
 
-def static_rest(statics: tuple, points: np.ndarray, radius: float) -> np.ndarray:
-    """Exact clearance (P,) of disks of ``radius`` resting at ``points`` (P, 2) from the polygons."""
+def static_rest(statics: tuple, points: np.ndarray, radius: float, cache: dict | None = None) -> np.ndarray:
+    """Clearance (P,) of disks of ``radius`` resting at ``points`` (P, 2) from the polygons: exact below
+    1 m, a lower bound above (the broad phase)."""
     from .static import statics_clearance
-    return statics_clearance(statics, np.asarray(points, float).reshape(-1, 2)) - radius
+    return statics_clearance(statics, np.asarray(points, float).reshape(-1, 2), radius + 1.0, cache) - radius
 
 
 def stationary_clearance(robot: PointMass, point: NDArray[np.float64], world: WorldModel, T: float) -> float:

@@ -29,7 +29,7 @@ from . import limits as LIM
 from .errors import InvalidInputError
 from .static import StaticPolygon
 
-__all__ = ["load_ros_map", "occupancy_rectangles", "polygons_from_shapely", "read_pgm", "OccupancyMap"]
+__all__ = ["load_ros_map", "occupancy_map", "occupancy_rectangles", "polygons_from_shapely", "read_pgm", "OccupancyMap"]
 
 MODES = ("trinary", "scale", "raw")
 #: The most cells a map may have (a 10 000 x 10 000 image).
@@ -206,15 +206,25 @@ def load_ros_map(yaml_path: str | Path, *, unknown_occupied: bool = False) -> Oc
     if not corner <= LIM.MAX_COORDINATE:
         raise InvalidInputError("map", f"a map reaching {corner:.6g} m", f"coordinates within {LIM.MAX_COORDINATE:g} m "
                                 "(the valid range)")
-    rects = occupancy_rectangles(occupied)
-    o = (ox, oy, yaw)
+    return occupancy_map(occupied, res, (ox, oy, yaw))
+
+
+def occupancy_map(occupied: np.ndarray, resolution: float, origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+                  ) -> OccupancyMap:
+    """The :class:`OccupancyMap` of a boolean grid ``occupied`` (H, W) (row 0 = the top row, as in an
+    image) with cells of ``resolution`` [m] and the lower-left corner's pose ``origin`` ``(x, y, yaw)``:
+    the occupied cells merged into rectangles, each a :class:`~safety.StaticPolygon` in metres."""
+    occ = np.asarray(occupied, dtype=bool)
+    H = occ.shape[0]
+    rects = occupancy_rectangles(occ)
     polys = []
     for r0, r1, c0, c1 in rects:
         # image rows grow downwards; map v grows upwards: rows r0..r1 span v in [(H - r1) res, (H - r0) res]
-        u0, u1 = c0 * res, c1 * res
-        v0, v1 = (H - r1) * res, (H - r0) * res
-        polys.append(StaticPolygon([_to_world(o, u0, v0), _to_world(o, u1, v0), _to_world(o, u1, v1), _to_world(o, u0, v1)]))
-    return OccupancyMap(occupied, res, o, rects, polys)
+        u0, u1 = c0 * resolution, c1 * resolution
+        v0, v1 = (H - r1) * resolution, (H - r0) * resolution
+        polys.append(StaticPolygon([_to_world(origin, u0, v0), _to_world(origin, u1, v0), _to_world(origin, u1, v1),
+                                    _to_world(origin, u0, v1)]))
+    return OccupancyMap(occ, resolution, origin, rects, polys)
 
 
 def polygons_from_shapely(geom: Any) -> list[StaticPolygon]:

@@ -136,9 +136,33 @@ class StaticPolygon:
         return hash(self.vertices.tobytes())
 
 
-def statics_clearance(statics: tuple, points: np.ndarray) -> np.ndarray:
-    """Least signed distance (P,) of ``points`` (P, 2) over the polygons (``inf`` without any)."""
+def statics_clearance(statics: tuple, points: np.ndarray, pad: float | None = None, cache: dict | None = None
+                      ) -> np.ndarray:
+    """Least signed distance (P,) of ``points`` (P, 2) over the polygons (``inf`` without any).
+
+    With ``pad`` (the broad phase, T15): polygons whose bounding box is farther than ``pad`` from the
+    points' bounding box are not evaluated; every point's value is then capped at the least such box
+    distance, a lower bound of their signed distances (so the result is a lower bound, exact for every
+    value below ``pad``). ``cache``: a dict to keep the polygons' boxes in (the world model's)."""
     out = np.full(points.shape[0], math.inf)
-    for poly in statics:
-        out = np.minimum(out, poly.signed_distances(points))
+    if not statics or not points.shape[0]:
+        return out
+    if pad is None:
+        for poly in statics:
+            out = np.minimum(out, poly.signed_distances(points))
+        return out
+    boxes = None if cache is None else cache.get("static boxes")
+    if boxes is None:
+        boxes = (np.array([p.box_lo for p in statics]), np.array([p.box_hi for p in statics]))
+        if cache is not None:
+            cache["static boxes"] = boxes
+    lo, hi = boxes
+    plo, phi = points.min(axis=0), points.max(axis=0)
+    gap = np.maximum(np.maximum(lo - phi[None], plo[None] - hi), 0.0)          # box-to-box gaps (K, 2)
+    dist = np.hypot(gap[:, 0], gap[:, 1])
+    near = dist <= pad
+    for k in np.nonzero(near)[0]:
+        out = np.minimum(out, statics[k].signed_distances(points))
+    if not near.all():
+        out = np.minimum(out, float(dist[~near].min()))
     return out
