@@ -134,7 +134,7 @@ def map_figures(states: int, seed: int) -> dict:
     alone = S.WorldModel(m.polygons, ws)
     movers = [S.LinearPrediction(rng.uniform(10, 190, 2), rng.uniform(-1.5, 1.5, 2), 0.3) for _ in range(23)]
     mixed = S.WorldModel(movers + m.polygons, ws)
-    sts = []
+    sts: list[np.ndarray] = []
     while len(sts) < states:
         p = rng.uniform(2.0, 198.0, 2)
         if all(q.signed_distances([p])[0] > 0.5 for q in m.polygons if np.all(np.abs(q.box_lo - p) < 20)):
