@@ -93,6 +93,9 @@ def check_body_certificate(cert: object, world: WorldModel, robot: Any, *, notio
         _reject(f"not a BodyCertificate: {type(cert).__name__}")
     assert isinstance(cert, BodyCertificate)
     _world_ok(world)
+    if world.statics:
+        _reject("the world holds static polygons: a unicycle's or car's certificate does not record them yet "
+                "(docs/contract.md §14)")
     rb = _robot("certificate.robot", cert.robot)
     if robot is not None:
         mine = _robot("robot", robot)

@@ -42,7 +42,7 @@ from safety.maneuvers import BrakingManeuvers
 from safety.robot import PointMass
 from safety.world import LinearPrediction, PeriodicPrediction, SampledPrediction, WorldModel
 
-from .reference import Path, RawObstacle, _dist, _maneuver_path, path_clearance
+from .reference import Path, RawObstacle, _dist, _maneuver_path, path_clearance, polygons_signed_distance
 
 __all__ = ["check_certificate", "CertificateRejected", "TOL"]
 
@@ -160,9 +160,6 @@ def _world_ok(world: object) -> None:
     reads their raw data and nothing else."""
     if not isinstance(world, WorldModel):
         _reject("world must be a WorldModel")
-    if world.statics:
-        _reject("the world holds static polygons: certificates do not record them yet, so none is accepted "
-                "(docs/contract.md §14)")
     for i, o in enumerate(world.obstacles):
         if type(o) not in _BUILTIN:
             _reject(f"world obstacle {i} is a {type(o).__name__}: the independent checker reads only the built-in "
@@ -355,6 +352,30 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
         wall_claim = walls
     elif not wall_claim == math.inf:
         _reject(f"wall clearance claimed {wall_claim} in a world without walls (inf)")
+    # 6b. the static polygons (T15): this checker's own signed distances at every sample
+    sd_raw = cert.static_distances
+    out_sd: list[float] | None = None
+    if world.statics:
+        if sd_raw is None:
+            _reject("the world holds static polygons but the certificate records no static distances")
+        claims_sd = _vec("static_distances", sd_raw, G)
+        out_sd = [polygons_signed_distance(world.statics, sx, sy) for (_, sx, sy, _) in samples]
+        for g in range(G):
+            if not _agrees(claims_sd[g], out_sd[g]):
+                _reject(f"static distance at t = {samples[g][0]} claimed {claims_sd[g]}, recomputed {out_sd[g]}")
+        r = rb.radius
+        for g in range(G - 1):
+            bound = 0.5 * (out_sd[g] + out_sd[g + 1] - L_robot[g] * h) - r
+            if not bound > margin:
+                _reject(f"static polygons: Lipschitz bound {bound} on [{samples[g][0]}, {samples[g + 1][0]}] is not "
+                        f"above the margin {margin}")
+            best = min(best, bound)
+        c_rest = out_sd[-1] - r
+        if not c_rest > margin:
+            _reject(f"static polygons: the resting clearance {c_rest} is not above the margin {margin}")
+        best = min(best, c_rest)
+    elif sd_raw is not None:
+        _reject("static distances claimed in a world without static polygons")
     if not best > margin:      # also catches a NaN that slipped through anything above
         _reject(f"the recomputed clearance {best} is not above the margin {margin}")
     if not (best >= claim - TOL * max(1.0, abs(best)) if math.isfinite(claim) else best == math.inf):
@@ -370,4 +391,4 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
                        world_digest=digest, times=ro([t for (t, _, _, _) in samples]), robot_speed_bounds=ro(L_robot),
                        obstacle_speed_bounds=ro(out_w).reshape(N, G - 1), distances=ro(out_d).reshape(N, G),
                        rest_point=ro([ex, ey]), rest_distances=ro(out_rest), wall_clearance=wall_claim,
-                       clearance=min(claim, best))
+                       clearance=min(claim, best), static_distances=None if out_sd is None else ro(out_sd))

@@ -119,12 +119,14 @@ class Certificate:
     rest_distances: np.ndarray         # (N,) exact distance from rest_point to the trace of b_i after t_stop
     wall_clearance: float              # exact; inf without a workspace
     clearance: float                   # claimed lower bound on the clearance, > margin
+    static_distances: np.ndarray | None = None   # (G,) signed distance of the centre to the static
+    #                                     polygons at each sample (only when the world has polygons)
 
     ok: ClassVar[Literal[True]] = True
 
     def __post_init__(self) -> None:
         for f in ("state", "control", "next_state", "times", "robot_speed_bounds", "obstacle_speed_bounds",
-                  "distances", "rest_point", "rest_distances"):
+                  "distances", "rest_point", "rest_distances", "static_distances"):
             x = getattr(self, f)
             if type(x) is np.ndarray and x.flags.writeable:   # a certificate cannot change afterwards
                 x = x.copy()
@@ -149,6 +151,7 @@ class Certificate:
             "distances": self.distances.tolist(), "rest_point": self.rest_point.tolist(),
             "rest_distances": self.rest_distances.tolist(), "wall_clearance": _enc(self.wall_clearance),
             "clearance": _enc(self.clearance),
+            **({} if self.static_distances is None else {"static_distances": self.static_distances.tolist()}),
         }
 
     def to_json(self) -> str:
@@ -168,8 +171,9 @@ class Certificate:
             raise InvalidInputError("certificate", type(d).__name__, "a dict (a certificate record)")
         if d.get("format") != FORMAT:
             raise InvalidInputError("certificate.format", d.get("format"), repr(FORMAT))
-        if set(d) != _KEYS:
-            extra, missing = sorted(map(str, set(d) - _KEYS)), sorted(_KEYS - set(d))
+        keys = _KEYS | {"static_distances"} if "static_distances" in d else _KEYS
+        if set(d) != keys:
+            extra, missing = sorted(map(str, set(d) - keys)), sorted(keys - set(d))
             raise InvalidInputError("certificate", f"missing {missing}, unknown {extra}", "exactly the format's keys")
         wit = _list("certificate.witness", d["witness"], 2, 2)
         times = _floats("certificate.times", d["times"], None)
@@ -203,6 +207,8 @@ class Certificate:
             rest_distances=_floats("certificate.rest_distances", d["rest_distances"], N),
             wall_clearance=_unbounded("certificate.wall_clearance", d["wall_clearance"]),
             clearance=_unbounded("certificate.clearance", d["clearance"]),
+            static_distances=_floats("certificate.static_distances", d["static_distances"], G)
+            if "static_distances" in d else None,
         )
 
     @classmethod
@@ -285,10 +291,10 @@ def certify(checker: ICSChecker, state: ArrayLike, control: ArrayLike, world: Wo
             raise InvalidInputError(f"world.obstacles[{i}]", type(o).__name__, "a LinearPrediction, SampledPrediction "
                                     "or PeriodicPrediction: a certificate is checked independently from the raw data "
                                     "of these kinds only (a user-defined prediction can be checked, not certified)")
-    if world.statics:
-        raise InvalidInputError("world.statics", f"{len(world.statics)} polygons", "a world without static polygons: "
-                                "a certificate cannot record them yet (checking with them works; certificates for "
-                                "them are the next step of docs/contract.md §14)")
+    if world.statics and checker.body:
+        raise InvalidInputError("world.statics", f"{len(world.statics)} polygons", "a world without static polygons for "
+                                "a unicycle or car: their certificates do not record polygons yet (the point mass's "
+                                "do; checking with them works for every model)")
     if hint is not None:
         hint = checker.maneuvers.validate(hint)
     checker._in_range(s)
@@ -409,11 +415,20 @@ def build_certificate(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np
         dist, rest = np.zeros((0, len(times))), np.zeros(0)
     walls = float(checker._walls(_path_plan(starts if P else end[None, :], ctrls, end), np.array([0]), world)[0])
     clearance = min(clearance, walls)
+    sd = None
+    if world.statics:      # the polygons (T15): exact signed distances at every sample, the rest exactly
+        from .static import statics_clearance
+        sd = statics_clearance(world.statics, pos)
+        h = dt / m
+        r = robot.radius
+        if len(sd) > 1:
+            clearance = min(clearance, float((0.5 * (sd[:-1] + sd[1:] - lspeed * h) - r).min()))
+        clearance = min(clearance, float(sd[-1]) - r)
     return Certificate(robot=robot, directions=fam.directions, swerve_steps=fam.swerve_steps, substeps=m,
                        notion=checker.notion, margin=checker.margin, state=s.copy(), control=u.copy(), next_state=s1, witness=witness,
                        world_digest=world.digest(), times=times, robot_speed_bounds=lspeed, obstacle_speed_bounds=w,
                        distances=dist, rest_point=end[:2].copy(), rest_distances=rest, wall_clearance=walls,
-                       clearance=float(clearance))
+                       clearance=float(clearance), static_distances=sd)
 
 
 def _path_plan(starts: np.ndarray, ctrls: np.ndarray, end: np.ndarray):

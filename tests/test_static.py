@@ -195,14 +195,44 @@ def test_kernel_theorem_with_polygons(robot, world, data):
     assert not chk.check(robot.step(s, u), world, hint=fam.tail(v.witness), at_period=1).is_ics
 
 
-def test_certificates_refuse_worlds_with_polygons_for_now():
+def test_point_mass_certificates_with_polygons_are_checked_independently():
+    """The point mass's certificate records the centre's signed distance to the polygons at every
+    sample; proofs.check_certificate recomputes them with its own polygon distances. Tampering with one,
+    dropping them, or checking against another map is rejected; the car's certificate refuses polygons."""
+    import dataclasses
     poly = S.StaticPolygon([[5, -1], [6, -1], [6, 1], [5, 1]])
-    world = S.WorldModel([poly])
+    world = S.WorldModel([poly, S.LinearPrediction((0.0, 6.0), (0.0, -0.5), 0.3)], S.Workspace(-10, -10, 10, 10))
+    chk = S.ICSChecker(PM)
+    cert = S.certify(chk, [0.0, 0.0, 2.0, 0.0], [0.0, 0.0], world)
+    assert cert.ok and cert.static_distances is not None and len(cert.static_distances) == len(cert.times)
+    v = proofs.check_certificate(cert, world, PM)
+    assert v.clearance > chk.margin and np.allclose(v.static_distances, cert.static_distances)
+    proofs.check_certificate(S.Certificate.from_json(cert.to_json()), world, PM)
+    bumped = cert.static_distances.copy()
+    bumped[3] += 0.01
+    for bad in (dataclasses.replace(cert, static_distances=bumped), dataclasses.replace(cert, static_distances=None)):
+        with pytest.raises(proofs.CertificateRejected):
+            proofs.check_certificate(bad, world, PM)
+    moved = S.WorldModel([S.StaticPolygon([[5, -1], [6, -1], [6, 1], [4.9, 1]]), world.obstacles[0]], world.workspace)
+    with pytest.raises(proofs.CertificateRejected):
+        proofs.check_certificate(cert, moved, PM)
+    # the robot already overlapping the polygon: refused
+    assert not S.certify(chk, [4.7, 0.0, 0.0, 0.0], [0.0, 0.0], world).ok
     with pytest.raises(S.InvalidInputError, match="static polygons"):
-        S.certify(S.ICSChecker(PM), [0.0, 0.0, 0.0, 0.0], [0.0, 0.0], world)
-    cert = S.certify(S.ICSChecker(PM), [0.0, 0.0, 0.0, 0.0], [0.0, 0.0], S.WorldModel([]))
+        S.certify(S.ICSChecker(CAR), [0.0, 0.0, 0.0, 0.0], [0.0, 0.0], world)
+    plain = S.certify(S.ICSChecker(CAR), [0.0, -5.0, 0.0, 0.0], [0.0, 0.0], S.WorldModel([], world.workspace))
     with pytest.raises(proofs.CertificateRejected, match="static polygons"):
-        proofs.check_certificate(cert, world, PM)
+        proofs.check_certificate(plain, world, CAR)
+
+
+@settings(max_examples=40, deadline=None)
+@given(sst.worlds(max_obstacles=2, max_polygons=3, kinds=("linear",)), st.data())
+def test_point_mass_filter_with_polygons_returns_checked_certificates(world, data):
+    chk = S.ICSChecker(PM, S.BrakingManeuvers(8, 3))
+    s = data.draw(sst.states(PM, world))
+    res = S.SafetyFilter(chk, rings=2, directions=8).filter(s, data.draw(sst.controls(PM)), world)
+    if res.certificate is not None:
+        proofs.check_certificate(res.certificate, world, PM)
 
 
 def test_schemes_avoid_a_wall():
