@@ -80,6 +80,20 @@ def _robot(name: str, rb: object) -> Any:
     _reject(f"{name} is a {type(rb).__name__}, not a Unicycle or Bicycle")
 
 
+def _engine_eps(rb: Any, n: int, V: float) -> float:
+    """The position-error bound the fast engine must have claimed for a path of ``n`` moving periods whose
+    speed stays ``<= V``: 0 for the unicycle (closed form); for the car ``(n + 1)`` times the bound of 8
+    Simpson panels per period (T13, written again here: ``sqrt(2) w^5 / 2880 (V H4 + 4 A H3)``)."""
+    if type(rb) is Unicycle:
+        return 0.0
+    k = math.tan(rb.steer_max) / rb.wheelbase
+    W, al, A = k * V, k * rb.a_max, rb.a_max
+    H3 = W ** 3 + 3 * W * al
+    H4 = W ** 4 + 6 * W * W * al + 3 * al * al
+    w = rb.dt / 8
+    return (n + 1) * 8 * (math.sqrt(2.0) * w ** 5 / 2880.0 * (V * H4 + 4 * A * H3))
+
+
 def _same(a: Any, b: Any) -> bool:
     return type(a) is type(b) and a.to_dict() == b.to_dict()      # fresh robots of plain floats
 
@@ -152,10 +166,6 @@ def check_body_certificate(cert: object, world: WorldModel, robot: Any, *, notio
     samples: list = []
     ref._push(first, u[0], u[1], samples)
     nxt = first.end
-    tol1 = claimed_eps + first.eps
-    if not (_near(claimed_next[0], nxt[0], tol1) and _near(claimed_next[1], nxt[1], tol1)
-            and _agrees(claimed_next[2], nxt[2]) and _agrees(claimed_next[3], nxt[3])):
-        _reject(f"next_state {claimed_next} is not the step of state under control = {list(nxt)}")
     if not nxt[3] <= rb.v_max * (1 + 1e-9):
         _reject("the control drives the speed above v_max")
     # 3. the witness from the recomputed next state (range checked as for any state)
@@ -208,7 +218,16 @@ def check_body_certificate(cert: object, world: WorldModel, robot: Any, *, notio
     rp = _mat("rest_points", cert.rest_points, D, 2)
     wall_claim = _num("wall_clearance", cert.wall_clearance, unbounded=True)
     eps = path.eps                           # this checker's own bound on its positions' error
-    ptol = claimed_eps + eps                 # claims derived from positions agree to within both bounds
+    # the engine's bound is recomputed, not taken from the certificate: the claim must be it
+    V = max([s_t[3], path.end[3]] + [p[3] for p in path.periods])
+    engine_eps = _engine_eps(rb, path.n, V)
+    if not abs(claimed_eps - engine_eps) <= TOL * engine_eps:
+        _reject(f"position_error {claimed_eps} is not the engine's bound for this path ({engine_eps})")
+    ptol = engine_eps + eps                  # claims derived from positions agree to within both bounds
+    tol1 = engine_eps + first.eps
+    if not (_near(claimed_next[0], nxt[0], tol1) and _near(claimed_next[1], nxt[1], tol1)
+            and _agrees(claimed_next[2], nxt[2]) and _agrees(claimed_next[3], nxt[3])):
+        _reject(f"next_state {claimed_next} is not the step of state under control = {list(nxt)}")
     # 5. the disks' speed bounds: never below the recomputed ones; the larger is used
     L = []
     for g in range(G - 1):

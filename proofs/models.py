@@ -317,6 +317,17 @@ class BodyPath:
         return len(self.periods)
 
 
+def _reduce(th: float) -> float:
+    """A heading reduced to ``[-pi, pi]`` exactly (``math.fmod`` is exact; so is one correction by the
+    double 2 pi): large headings would carry their rounding into every later position."""
+    r = math.fmod(th, 2.0 * math.pi)
+    if r > math.pi:
+        r -= 2.0 * math.pi
+    elif r < -math.pi:
+        r += 2.0 * math.pi
+    return r
+
+
 def _footprint(flow: _Flow, x: float, y: float, th: float) -> list[tuple[float, float]]:
     c, s = math.cos(th), math.sin(th)
     return [(x + o * c, y + o * s) for o in flow.offsets]
@@ -347,6 +358,8 @@ class HeadingReference:
                                       and not isinstance(x, (bool, np.bool_)) for x in items):
             raise InvalidInputError("state", state, "4 finite numbers (x, y, theta, v)")
         s = tuple(float(x) for x in items)
+        if all(math.isfinite(x) for x in s) and abs(s[2]) <= MAX_COORDINATE:
+            s = (s[0], s[1], _reduce(s[2]), s[3])
         if not all(math.isfinite(x) for x in s):
             raise InvalidInputError("state", state, "4 finite numbers (x, y, theta, v)")
         if not (abs(s[0]) <= MAX_COORDINATE and abs(s[1]) <= MAX_COORDINATE and abs(s[2]) <= MAX_COORDINATE
@@ -378,7 +391,7 @@ class HeadingReference:
         x, y, th, v = path.end
         pts, nxt, err = self.flow.period(x, y, th, v, a, c, self.substeps)
         path.periods.append((x, y, th, v, a, c))
-        path.end = nxt
+        path.end = (nxt[0], nxt[1], _reduce(nxt[2]), nxt[3])
         path.eps += err
         if samples is not None:
             samples.extend((st, c) for st in pts)

@@ -25,6 +25,18 @@ PANELS = 8
 _SERIES = 12
 
 
+@njit(cache=True, fastmath=False, inline="always")
+def wrap(th):
+    """:func:`safety.model.wrap_angle` (exact: ``fmod`` by the double 2 pi, one exact correction)."""
+    two_pi = 2.0 * math.pi
+    r = np.fmod(th, two_pi)
+    if r > math.pi:
+        r -= two_pi
+    elif r < -math.pi:
+        r += two_pi
+    return r
+
+
 @njit(cache=True, fastmath=False)
 def e1e2(z):
     """(Re E1, Im E1, Re E2, Im E2) as :func:`safety.unicycle.e1e2`."""
@@ -198,7 +210,7 @@ def path(model, L, amax, dt, m, offs, x, y, th, v, first_a, first_c, has_first, 
         r = rate(model, L, vhi, cc)
         for d in range(D):
             SP[g - 1, d] = vhi + r * abs(offs[d])
-        x, y, th, v = x2, y2, th2, v2
+        x, y, th, v = x2, y2, wrap(th2), v2
         P += 1
     for d in range(D):
         X[g, d, 0] = x + offs[d] * math.cos(th)
@@ -222,9 +234,9 @@ def _bounds(X, SP, G, h, B, g0, w, R, rho, act, nact, margin, stop_early, fails)
                 d0 = norm(X[g, d, 0] - B[i, g0 + g, 0], X[g, d, 1] - B[i, g0 + g, 1]) - rho[i, g0 + g]
                 d1 = norm(X[g + 1, d, 0] - B[i, g0 + g + 1, 0], X[g + 1, d, 1] - B[i, g0 + g + 1, 1]) - rho[i, g0 + g + 1]
                 b = 0.5 * (d0 + d1 - (SP[g, d] + w[i]) * h) - R[i]
-                if b < best:
+                if not (b >= best):             # fail closed: a NaN bound becomes the least
                     best = b
-                if b <= margin:
+                if not (b > margin):
                     if fails[0] < 0:
                         fails[0] = g
                     if stop_early:
@@ -244,9 +256,9 @@ def _walls(X, SP, G, h, rad, ws, stop_early, margin, fails):
             hx = 0.5 * (X[g, d, 0] + X[g + 1, d, 0] + SP[g, d] * h)
             hy = 0.5 * (X[g, d, 1] + X[g + 1, d, 1] + SP[g, d] * h)
             b = min(lx - rad - ws[0], ly - rad - ws[1], ws[2] - hx - rad, ws[3] - hy - rad)
-            if b < best:
+            if not (b >= best):
                 best = b
-            if b <= margin:
+            if not (b > margin):
                 if fails[0] < 0:
                     fails[0] = g
                 if stop_early:
@@ -298,6 +310,7 @@ def cruise(model, L, dt, m, offs, x, y, th, v, c, K, Xc, SPc, poses):
             x, y = cx + dx, cy + dy
         else:
             x, y, th, _ = adv_unicycle(x, y, th, v, 0.0, c, dt)
+        th = wrap(th)
     return g
 
 
@@ -373,9 +386,9 @@ def body_check(model, L, offs, rad, amax, dt, m, margin, state, js, turn_rates, 
             e = norm(B[i, g0 + g, 0] - x0, B[i, g0 + g, 1] - y0) - rho[i, g0 + g] - min(omax + v0 * (g * h), Dmax)
             b = 0.5 * (e_prev + e - (S + w[i]) * h) - R[i]
             e_prev = e
-            if b < lb:
+            if not (b >= lb):               # fail closed: a NaN keeps the obstacle in play
                 lb = b
-                if lb <= margin + eps_max:
+                if not (lb > margin + eps_max):
                     break
         if Gmax <= 1:
             lb = -np.inf

@@ -132,16 +132,20 @@ class BodyCertificate:
         digest = d["world_digest"]
         if not (isinstance(digest, str) and len(digest) == 64 and all(c in "0123456789abcdef" for c in digest)):
             raise InvalidInputError("certificate.world_digest", digest, "a SHA-256 digest (64 lowercase hex digits)")
+        # every disk's rows read, also without obstacles (each then an empty list, nothing else)
         distances = np.stack([_matrix(f"certificate.distances[{k}]", dist[k], N, G) for k in range(D)]) if N else \
             np.zeros((D, 0, G))
+        if not N:
+            for k in range(D):
+                _list(f"certificate.distances[{k}]", dist[k], 0, 0)
         rest = _list("certificate.rest_distances", d["rest_distances"], D, MAX_DISKS)
         return cls(
             robot=robot,
-            turns=V.integer("certificate.turns", d["turns"], minimum=1, maximum=MAX_TURNS),
+            turns=_odd(V.integer("certificate.turns", d["turns"], minimum=1, maximum=MAX_TURNS)),
             cruise_steps=V.integer("certificate.cruise_steps", d["cruise_steps"], minimum=0,
                                    maximum=LIM.MAX_SWERVE_STEPS),
             substeps=V.integer("certificate.substeps", d["substeps"], minimum=1, maximum=LIM.MAX_SUBSTEPS),
-            notion=_notion(d["notion"]), margin=V.real("certificate.margin", d["margin"]),
+            notion=_notion(d["notion"]), margin=V.real("certificate.margin", d["margin"], minimum=LIM.MIN_MARGIN),
             state=_floats("certificate.state", d["state"], 4), control=_floats("certificate.control", d["control"], 2),
             next_state=_floats("certificate.next_state", d["next_state"], 4),
             witness=(V.integer("certificate.witness[0]", wit[0], minimum=0, maximum=MAX_TURNS),
@@ -152,8 +156,7 @@ class BodyCertificate:
             obstacle_speed_bounds=_matrix("certificate.obstacle_speed_bounds", d["obstacle_speed_bounds"], N, G - 1),
             distances=distances,
             rest_points=_matrix("certificate.rest_points", d["rest_points"], D, 2),
-            rest_distances=np.stack([_floats(f"certificate.rest_distances[{k}]", rest[k], N) for k in range(D)])
-            if N else np.zeros((D, 0)),
+            rest_distances=np.stack([_floats(f"certificate.rest_distances[{k}]", rest[k], N) for k in range(D)]),
             wall_clearance=_unbounded("certificate.wall_clearance", d["wall_clearance"]),
             clearance=_unbounded("certificate.clearance", d["clearance"]),
         )
@@ -169,6 +172,12 @@ class BodyCertificate:
         from proofs import check_certificate
         return check_certificate(self, world, robot=robot, notion=notion,  # type: ignore[return-value]
                                  trust_certificate_robot=trust_certificate_robot)
+
+
+def _odd(turns: int) -> int:
+    if turns % 2 != 1:
+        raise InvalidInputError("certificate.turns", turns, "an odd number (the family includes straight)")
+    return turns
 
 
 def build_body_certificate(checker: Any, s: NDArray[np.float64], u: NDArray[np.float64], witness: tuple[int, int],

@@ -85,7 +85,7 @@ def _matrix(field: str, x: object, rows: int, cols: int) -> np.ndarray:
     lst = _list(field, x, rows, LIM.MAX_OBSTACLES)
     out = np.zeros((rows, cols))
     for i, r in enumerate(lst):
-        out[i] = _floats(f"{field}[{i}]", r, cols) if cols else np.zeros(0)
+        out[i] = _floats(f"{field}[{i}]", r, cols)        # also for cols = 0: an empty list, nothing else
     return out
 
 

@@ -37,6 +37,18 @@ __all__ = ["HeadingModel", "BodySamples", "robot_from_dict", "MODELS", "model_na
 REST_SNAP = 1e-12
 #: Relative slack on the control and speed bounds (as :data:`safety.robot.BOUND_RTOL`).
 BOUND_RTOL = 1e-9
+TWO_PI = 2.0 * math.pi
+
+
+def wrap_angle(th: Any) -> Any:
+    """``th`` reduced to ``[-pi, pi]`` without rounding: ``fmod`` by the double ``2 pi`` is exact, and so
+    is the one correction by ``2 pi`` (Sterbenz). Headings are kept small so that their rounding, times
+    a path's length, stays inside the margin's budget (T9: a heading of 1e4 rad carries ~1e-12 rad of
+    rounding per step)."""
+    r = np.fmod(th, TWO_PI)
+    r = np.where(r > math.pi, r - TWO_PI, r)
+    r = np.where(r < -math.pi, r + TWO_PI, r)
+    return r if np.ndim(r) else float(r)
 
 
 @dataclass(frozen=True)
@@ -111,7 +123,8 @@ class HeadingModel(ABC):
     def state(self, state: ArrayLike, field: str = "state") -> NDArray[np.float64]:
         """``state = (x, y, theta, v)`` [m, m, rad, m/s] as a read-only float array (4,), validated:
         finite, ``|x|, |y| <= MAX_COORDINATE``, ``|theta| <= MAX_COORDINATE``, ``0 <= v <= MAX_SPEED``
-        (:mod:`safety.limits`). Raises :class:`InvalidInputError` naming ``field`` otherwise."""
+        (:mod:`safety.limits`), the heading reduced to ``[-pi, pi]`` (:func:`wrap_angle`; every step's
+        heading is reduced the same way). Raises :class:`InvalidInputError` naming ``field`` otherwise."""
         s = V.array(field, state, (4,))
         x, y, th, v = s.tolist()
         if not (abs(x) <= LIM.MAX_COORDINATE and abs(y) <= LIM.MAX_COORDINATE and abs(th) <= LIM.MAX_COORDINATE):
@@ -120,6 +133,9 @@ class HeadingModel(ABC):
         if not 0.0 <= v <= LIM.MAX_SPEED:
             raise InvalidInputError(field, s.tolist(), f"a forward speed 0 <= v <= {LIM.MAX_SPEED:g} m/s "
                                     f"(the {self.kind} drives forward only)")
+        if not -math.pi <= th <= math.pi:             # the same heading, reduced exactly (see wrap_angle)
+            s = np.array([x, y, wrap_angle(th), v])
+            s.setflags(write=False)
         return s
 
     def control(self, control: ArrayLike, field: str = "control") -> NDArray[np.float64]:
@@ -159,7 +175,7 @@ class HeadingModel(ABC):
         x, y, th, v = self.advance(s[:, 0], s[:, 1], s[:, 2], s[:, 3], u[:, 0], u[:, 1],
                                    np.full(s.shape[0], self.dt))
         v = np.where(v <= REST_SNAP * (s[:, 3] + np.abs(u[:, 0]) * self.dt), 0.0, v)
-        return np.stack([x, y, th, v], axis=1)
+        return np.stack([x, y, wrap_angle(th), v], axis=1)
 
     def footprint(self, x: np.ndarray, y: np.ndarray, th: np.ndarray) -> np.ndarray:
         """Centres ``(..., D, 2)`` of the robot's disks for reference points and headings (arrays)."""

@@ -169,3 +169,43 @@ def test_records_round_trip(robot):
     back = S.robot_from_dict(robot.to_dict())
     assert back == robot and type(back) is type(robot)
     assert S.model_name(robot) in ("point", "unicycle", "car")
+
+
+def _rest_point_in_the_start_frame(robot, fam, s, jk):
+    """The rest point of a unicycle maneuver, summed in the frame of the start heading with the heading
+    offsets computed afresh each period (no rounding of a large heading carried along), math.fsum."""
+    from safety.unicycle import e1e2
+    plan = fam.plan(robot, s)
+    i = fam.index(jk)
+    n = int(plan.n_periods[i])
+    th0 = float(s[2])
+    c0, s0 = math.cos(th0), math.sin(th0)
+    xs, ys, v = [float(s[0])], [float(s[1])], float(s[3])
+    for p in range(n):
+        a, c = (float(q) for q in plan.controls[p, i])
+        T = min(robot.dt, v / -a) if a < 0 else robot.dt
+        c1, s1, c2, s2 = (float(q) for q in e1e2(np.array(c * T)))
+        re, im = v * c1 + a * T * c2, v * s1 + a * T * s2
+        phi = c * robot.dt * p
+        dx, dy = T * (math.cos(phi) * re - math.sin(phi) * im), T * (math.sin(phi) * re + math.cos(phi) * im)
+        xs.append(c0 * dx - s0 * dy)
+        ys.append(s0 * dx + c0 * dy)
+        v = 0.0 if (p == n - 1 or T < robot.dt) else v + a * robot.dt
+    return np.array([math.fsum(xs), math.fsum(ys)]), plan.starts[n, i, :2]
+
+
+def test_a_large_heading_carries_no_rounding_into_the_positions():
+    """(Found by review: headings near 1e4 rad were stepped at that magnitude, and their rounding, times
+    a 58 km brake, moved the rest point by 5.6e-6 m - more than the margin.) Headings are reduced to
+    [-pi, pi] exactly; the rest point of the longest brake stays within T9's 1e-7 m of a computation in
+    the start heading's frame, and a state and its heading plus 2 pi k get the same verdicts."""
+    robot = S.Unicycle(0.5, 0.1, 1e-6, 1.0, 100.0)
+    fam = S.TurningBrakes(turns=3, cruise_steps=0)
+    s = np.array([-9000.0, 0.0, 9999.5, 99.8])
+    assert -math.pi <= robot.state(s)[2] <= math.pi
+    accurate, engine = _rest_point_in_the_start_frame(robot, fam, robot.state(s), (2, 0))
+    assert float(np.hypot(*(accurate - engine))) < 1e-7
+    world = S.WorldModel([S.LinearPrediction((-6832.7, -378.5), (51.99, -2.37), 0.5)])
+    a = S.ICSChecker(robot, fam).check(s, world)
+    b = S.ICSChecker(robot, fam).check([s[0], s[1], float(robot.state(s)[2]), s[3]], world)
+    assert a == b

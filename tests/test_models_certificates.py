@@ -136,3 +136,35 @@ def test_at_rest_staying_at_rest_the_proof_is_the_rest_phase_alone():
         assert c.times.shape == (1,) and c.disk_speed_bounds.shape[1] == 0
         v = proofs.check_certificate(c, WORLD, robot)
         assert math.isclose(v.clearance, c.clearance, rel_tol=1e-9, abs_tol=1e-9)
+
+
+def test_a_claimed_position_error_cannot_widen_the_checks():
+    """(Found by review: the certificate's own position_error widened the agreement tolerance.) The
+    checker recomputes the engine's bound; a unicycle certificate claiming 1e-3 m, with every
+    position-derived claim moved by 0.9 mm, is rejected, and so is the claim alone."""
+    c = _cert(UNI)
+    with pytest.raises(CertificateRejected, match="position_error"):
+        proofs.check_certificate(dataclasses.replace(c, position_error=1e-3), WORLD, UNI)
+    shifted = dataclasses.replace(c, position_error=1e-3, next_state=c.next_state + np.array([9e-4, 0, 0, 0]),
+                                  distances=c.distances + 9e-4, rest_points=c.rest_points + 9e-4,
+                                  rest_distances=c.rest_distances + 9e-4, wall_clearance=c.wall_clearance + 9e-4)
+    with pytest.raises(CertificateRejected):
+        proofs.check_certificate(shifted, WORLD, UNI)
+    car = _cert(CAR)
+    with pytest.raises(CertificateRejected, match="position_error"):
+        proofs.check_certificate(dataclasses.replace(car, position_error=car.position_error * 2), WORLD, CAR)
+
+
+def test_empty_rows_are_read_strictly():
+    """(Found by review: without obstacles, or with one sample, rows were not read.) Junk in an
+    empty row, a margin below the floor or an even number of turns is refused when reading."""
+    robot = UNI
+    world = S.WorldModel([], WORLD.workspace)
+    c = S.certify(S.ICSChecker(robot), [0.0, -3.0, 0.3, 0.0], [0.0, 0.1], world)
+    d = c.to_dict()
+    assert d["times"] == [0.0] and d["rest_distances"] == [[]]
+    for bad in ({**d, "rest_distances": [["junk", None]]}, {**d, "disk_speed_bounds": [["junk", float("nan")]]},
+                {**d, "obstacle_speed_bounds": [[]]}, {**d, "distances": [["anything", 1]]},
+                {**d, "margin": -5.0}, {**d, "turns": 4}):
+        with pytest.raises(S.InvalidInputError):
+            BodyCertificate.from_dict(bad)

@@ -316,7 +316,10 @@ def test_unicycle_flow_equals_the_fast_closed_form(uni, m, data):
     pts, end, e = _period(uni, s, u, m)
     assert e == 0.0
     fast = uni.step(s, u)
-    assert np.allclose(end, fast, rtol=0, atol=1e-12)
+    # (the step reduces its heading to [-pi, pi]; the raw flow does not)
+    assert np.allclose(end, fast, rtol=0, atol=1e-12) or (
+        np.allclose(np.array(end)[[0, 1, 3]], fast[[0, 1, 3]], rtol=0, atol=1e-12)
+        and abs(math.remainder(end[2] - fast[2], 2 * math.pi)) <= 1e-12)
     tau = np.arange(m) * uni.dt / m
     X, Y, TH, VV = uni.advance(s[0], s[1], s[2], s[3], u[0], u[1], tau)
     assert np.allclose(np.array(pts), np.stack([X, Y, TH, VV], axis=1), rtol=0, atol=1e-12)
