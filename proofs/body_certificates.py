@@ -39,7 +39,7 @@ from safety.turning import MAX_TURNS, TurningBrakes
 from safety.unicycle import Unicycle
 from safety.world import WorldModel
 
-from .certificates import TOL, _agrees, _world_ok, _int, _mat, _num, _reject, _seq, _str, _vec
+from .certificates import TOL, _agrees, _common_fields, _world_ok, _int, _mat, _num, _reject, _seq, _str, _vec
 from .models import BodyPath, HeadingReference, _footprint
 from .reference import RawObstacle, _dist
 
@@ -120,16 +120,7 @@ def check_body_certificate(cert: object, world: WorldModel, robot: Any, *, notio
     if turns % 2 != 1:
         _reject(f"turns = {turns} is not odd")
     cruise_steps = _int("cruise_steps", cert.cruise_steps, 0, LIM.MAX_SWERVE_STEPS)
-    m = _int("substeps", cert.substeps, 1, LIM.MAX_SUBSTEPS)
-    cert_notion = _str("notion", cert.notion)
-    if not cert_notion == notion:
-        _reject(f"the certificate was made under notion {cert_notion!r}; {notion!r} was asked for")
-    margin = _num("margin", cert.margin)
-    if not margin >= LIM.MIN_MARGIN:
-        _reject(f"margin = {margin} is below the checker's floor {LIM.MIN_MARGIN:g} m")
-    claim = _num("clearance", cert.clearance, unbounded=True)
-    if not claim > margin:
-        _reject(f"claimed clearance {claim} is not above the margin {margin}")
+    m, cert_notion, margin, claim = _common_fields(cert, notion)
     s = _vec("state", cert.state, 4)
     u = _vec("control", cert.control, 2)
     claimed_next = _vec("next_state", cert.next_state, 4)

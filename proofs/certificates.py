@@ -155,6 +155,23 @@ def _same_robot(a: PointMass, b: PointMass) -> bool:
     return all(x == y for x, y in pairs)      # plain floats (fresh robots); NaN == NaN is False
 
 
+def _common_fields(cert: object, notion: str) -> tuple[int, str, float, float]:
+    """Both certificate formats' substeps, notion (the one asked for), margin (at least the floor) and
+    claimed clearance (above the margin), read by exact type."""
+    m = _int("substeps", getattr(cert, "substeps"), 1, LIM.MAX_SUBSTEPS)
+    cert_notion = _str("notion", getattr(cert, "notion"))
+    if not cert_notion == notion:
+        _reject(f"the certificate was made under notion {cert_notion!r}; {notion!r} was asked for")
+    margin = _num("margin", getattr(cert, "margin"))
+    if not margin >= LIM.MIN_MARGIN:
+        _reject(f"margin = {margin} is below the checker's floor {LIM.MIN_MARGIN:g} m (the rounding bound of the "
+                "valid range, times ten)")
+    claim = _num("clearance", getattr(cert, "clearance"), unbounded=True)
+    if not claim > margin:
+        _reject(f"claimed clearance {claim} is not above the margin {margin}")
+    return m, cert_notion, margin, claim
+
+
 def _world_ok(world: object) -> None:
     """The world is a :class:`WorldModel` of built-in prediction kinds only (exact types): the checker
     reads their raw data and nothing else."""
@@ -209,17 +226,7 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
     # 1. the fields, strictly
     directions = _int("directions", cert.directions, 1, LIM.MAX_DIRECTIONS)
     swerve_steps = _int("swerve_steps", cert.swerve_steps, 0, LIM.MAX_SWERVE_STEPS)
-    m = _int("substeps", cert.substeps, 1, LIM.MAX_SUBSTEPS)
-    cert_notion = _str("notion", cert.notion)
-    if not cert_notion == notion:
-        _reject(f"the certificate was made under notion {cert_notion!r}; {notion!r} was asked for")
-    margin = _num("margin", cert.margin)
-    if not margin >= LIM.MIN_MARGIN:
-        _reject(f"margin = {margin} is below the checker's floor {LIM.MIN_MARGIN:g} m (the rounding bound of the "
-                "valid range, times ten)")
-    claim = _num("clearance", cert.clearance, unbounded=True)
-    if not claim > margin:
-        _reject(f"claimed clearance {claim} is not above the margin {margin}")
+    m, cert_notion, margin, claim = _common_fields(cert, notion)
     s = _vec("state", cert.state, 4)
     u = _vec("control", cert.control, 2)
     claimed_next = _vec("next_state", cert.next_state, 4)

@@ -108,22 +108,12 @@ def adv_car(x, y, th, v, a, c, tau, L, panels=PANELS):
     k = math.tan(c) / L
     stop = v / -a if a < 0.0 else np.inf
     t = min(tau, stop)
-    if panels == 0:
-        v2 = 0.0 if tau >= stop else max(v + a * tau, 0.0)
-        return x, y, th + k * (v * t + 0.5 * a * t * t), v2
-    n = 2 * PANELS
-    sx = 0.0
-    sy = 0.0
-    for q in range(n + 1):
-        s = t * (q / n)
-        wq = 1.0 if (q == 0 or q == n) else (4.0 if q % 2 == 1 else 2.0)
-        vs = v + a * s
-        ths = th + k * (v * s + 0.5 * a * s * s)
-        sx = sx + wq * (vs * math.cos(ths))
-        sy = sy + wq * (vs * math.sin(ths))
-    w = t / (6.0 * PANELS)
     v2 = 0.0 if tau >= stop else max(v + a * tau, 0.0)
-    return x + w * sx, y + w * sy, th + k * (v * t + 0.5 * a * t * t), v2
+    th2 = th + k * (v * t + 0.5 * a * t * t)
+    if panels == 0:
+        return x, y, th2, v2
+    dx, dy = car_piece(v, a, c, L, th, 0.0, tau, panels)
+    return x + dx, y + dy, th2, v2
 
 
 @njit(cache=True, fastmath=False, inline="always")
