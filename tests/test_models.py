@@ -52,7 +52,9 @@ def test_step_equals_the_integrated_ode(robot, data):
     got = robot.step(s, u)
     want = _exact(robot, s, u)
     bound = robot.error_per_period(max(s[3], s[3] + u[0] * robot.dt))
-    assert abs(got[2] - want[2]) <= 1e-9 and abs(got[3] - want[3]) <= 1e-9
+    # the step reduces its heading to [-pi, pi] (the same heading as the ODE's, modulo 2 pi)
+    assert abs(math.remainder(got[2] - want[2], 2 * math.pi)) <= 1e-9 and abs(got[3] - want[3]) <= 1e-9
+    assert -math.pi <= got[2] <= math.pi
     assert math.hypot(got[0] - want[0], got[1] - want[1]) <= bound + 1e-9
     assert got[3] >= 0.0
 
