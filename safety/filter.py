@@ -285,28 +285,34 @@ class SafetyFilter:
         J = np.stack([(paths[1][:G] - P0) / eps, (paths[2][:G] - P0) / eps], axis=2)      # (G, 2, 2)
         times = cert.times[:G]
         h = robot.dt / checker.substeps
-        rows, rhs, slack = [], [], []
         Lmax = float(np.max(cert.robot_speed_bounds)) if len(cert.robot_speed_bounds) else 0.0
         B = world.centres(times)
-        for i, o in enumerate(world.obstacles):
-            diff = P0 - B[i]
+        targets = [(B[i], robot.radius + o.radius + checker.margin + 0.5 * (Lmax + o.speed_bound) * h + self.buffer)
+                   for i, o in enumerate(world.obstacles)]
+        return self._linear_rows(P0, J, u0, targets, world.workspace, robot.radius + checker.margin + self.buffer)
+
+    def _linear_rows(self, P0: np.ndarray, J: np.ndarray, u0: np.ndarray, targets: list, ws, r_wall: float):
+        """The rows ``A u <= b`` keeping each sample ``P0[g] + J[g] (u - u0)`` at least ``need`` from each
+        target's centre ``Bi[g]`` (``targets``: pairs ``(Bi, need)``) and ``r_wall`` inside the walls."""
+        rows: list = []
+        rhs: list = []
+        slack: list = []
+        for Bi, need in targets:
+            diff = P0 - Bi
             d = np.hypot(*diff.T)
             n = diff / np.maximum(d, 1e-12)[:, None]
-            need = robot.radius + o.radius + checker.margin + 0.5 * (Lmax + o.speed_bound) * h + self.buffer
             # d + n^T J (u - u0) >= need   <=>   -(n^T J) u <= d - need - n^T J u0
             g = np.einsum("gi,gij->gj", n, J)
             rows.append(-g)
             rhs.append(d - need - g @ u0)
             slack.append(d - need)
-        ws = world.workspace
         if ws is not None:
-            r = robot.radius + checker.margin + self.buffer
             for ax, lo, hi in ((0, ws.xmin, ws.xmax), (1, ws.ymin, ws.ymax)):
                 gx = J[:, ax, :]
                 # lo + r <= P0 + gx (u - u0) <= hi - r
                 rows += [-gx, gx]
-                rhs += [P0[:, ax] - lo - r - gx @ u0, hi - r - P0[:, ax] + gx @ u0]
-                slack += [P0[:, ax] - lo - r, hi - r - P0[:, ax]]
+                rhs += [P0[:, ax] - lo - r_wall - gx @ u0, hi - r_wall - P0[:, ax] + gx @ u0]
+                slack += [P0[:, ax] - lo - r_wall, hi - r_wall - P0[:, ax]]
         return self._tightest(rows, rhs, slack)
 
     def _box_constraints(self, s: np.ndarray, u0: np.ndarray, cert, world: WorldModel):
@@ -338,27 +344,13 @@ class SafetyFilter:
         grid_t = np.arange(G) * h                                      # the path's sample times (0 .. stop)
         times = np.repeat(grid_t, D)
         Lmax = float(np.max(cert.disk_speed_bounds)) if cert.disk_speed_bounds.size else 0.0
-        rows, rhs, slack = [], [], []
         B = world.centres(grid_t)                                      # (N, G, 2)
-        for i, o in enumerate(world.obstacles):
-            diff = P0 - np.repeat(B[i], D, axis=0)
-            d = np.hypot(*diff.T)
-            nrm = diff / np.maximum(d, 1e-12)[:, None]
-            need = (robot.radius + o.radius_at(float(times[-1])) + checker.margin + 0.5 * (Lmax + o.speed_bound + o.growth) * h
-                    + cert.position_error + self.buffer)
-            g = np.einsum("gi,gij->gj", nrm, J)
-            rows.append(-g)
-            rhs.append(d - need - g @ u0)
-            slack.append(d - need)
-        ws = world.workspace
-        if ws is not None:
-            r = robot.radius + checker.margin + 0.5 * Lmax * h + cert.position_error + self.buffer
-            for ax, lo, hi in ((0, ws.xmin, ws.xmax), (1, ws.ymin, ws.ymax)):
-                gx = J[:, ax, :]
-                rows += [-gx, gx]
-                rhs += [P0[:, ax] - lo - r - gx @ u0, hi - r - P0[:, ax] + gx @ u0]
-                slack += [P0[:, ax] - lo - r, hi - r - P0[:, ax]]
-        return self._tightest(rows, rhs, slack)
+        targets = [(np.repeat(B[i], D, axis=0),
+                    robot.radius + o.radius_at(float(times[-1])) + checker.margin
+                    + 0.5 * (Lmax + o.speed_bound + o.growth) * h + cert.position_error + self.buffer)
+                   for i, o in enumerate(world.obstacles)]
+        return self._linear_rows(P0, J, u0, targets, world.workspace,
+                                 robot.radius + checker.margin + 0.5 * Lmax * h + cert.position_error + self.buffer)
 
     def _tightest(self, rows: list, rhs: list, slack: list) -> tuple[np.ndarray, np.ndarray]:
         """The program's rows ``A u <= b``: the :attr:`max_constraints` with the least slack."""
