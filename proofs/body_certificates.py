@@ -33,7 +33,7 @@ import numpy as np
 
 from safety import limits as LIM
 from safety.bicycle import MAX_DISKS, Bicycle
-from safety.body_certificate import BODY_FORMAT, BodyCertificate
+from safety.body_certificate import BodyCertificate
 from safety.errors import InvalidInputError
 from safety.turning import MAX_TURNS, TurningBrakes
 from safety.unicycle import Unicycle
@@ -311,5 +311,3 @@ def check_body_certificate(cert: object, world: WorldModel, robot: Any, *, notio
                            rest_points=ro(rest_disks, (D, 2)), rest_distances=ro(out_rest, (D, N)),
                            wall_clearance=wall_claim, clearance=min(claim, best))
 
-
-_ = BODY_FORMAT
