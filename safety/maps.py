@@ -4,10 +4,12 @@
 or PNG file, relative to the YAML's folder), ``resolution`` [m/cell], ``origin`` ``[x, y, yaw]``
 (the pose of the image's lower-left cell corner), ``negate`` (0/1), ``occupied_thresh``,
 ``free_thresh`` and the optional ``mode`` (``trinary``, the default, ``scale`` or ``raw``). A
-pixel's occupancy is ``p = (255 - v) / 255`` (``v / 255`` with ``negate``; 16-bit images scaled the
-same way); a cell is **occupied** when ``p > occupied_thresh`` (``raw``: when ``v >
-100 occupied_thresh``, the value read as a percentage). Unknown cells (between the thresholds)
-are free unless ``unknown_occupied=True``. The occupied cells are merged into axis-aligned
+pixel's occupancy is ``p = (M - v) / M`` (``v / M`` with ``negate``), ``M`` the image's largest value
+(255, or 65535 for 16-bit images, kept in full: no rounding to 8 bits); a colour pixel's ``v`` is the
+plain mean of its channels and a translucent one (alpha < 1) is unknown, as ROS ``map_server``
+reads them; a cell is **occupied** when ``p > occupied_thresh`` (``raw``: when ``v > 100
+occupied_thresh``, the value read as a percentage). Unknown cells (between the thresholds, or
+translucent) are free unless ``unknown_occupied=True``. The occupied cells are merged into axis-aligned
 rectangles (runs along each row, stacked where consecutive rows have the same run), which cover
 exactly the occupied cells; each becomes a :class:`~safety.StaticPolygon` in metres (rotated by
 ``yaw`` about the origin).
@@ -61,9 +63,9 @@ def _to_world(origin: tuple[float, float, float], u: float, v: float) -> tuple[f
     return x0 + c * u - s * v, y0 + s * u + c * v
 
 
-def read_pgm(path: Path) -> np.ndarray:
-    """A PGM image (``P2`` ascii or ``P5`` binary, maxval up to 65535) as an array (H, W) of ints.
-    Raises :class:`InvalidInputError` for anything else."""
+def read_pgm(path: Path) -> tuple[np.ndarray, int]:
+    """A PGM image (``P2`` ascii or ``P5`` binary, maxval up to 65535): its values as an array (H, W)
+    of ints in ``0 .. maxval``, and ``maxval``. Raises :class:`InvalidInputError` for anything else."""
     data = Path(path).read_bytes()
     tokens: list[bytes] = []
     i = 0
@@ -101,13 +103,23 @@ def read_pgm(path: Path) -> np.ndarray:
         vals = data[i:].split()
         if len(vals) < w * h:
             raise InvalidInputError("map image", str(path), f"a P2 image with {w} x {h} pixels (the file is truncated)")
-        img = np.array([int(v) for v in vals[: w * h]], dtype=np.int64).reshape(h, w)
-    return img * 255 // maxval if maxval != 255 else img
+        try:
+            img = np.array([int(v) for v in vals[: w * h]], dtype=np.int64).reshape(h, w)
+        except ValueError:
+            raise InvalidInputError("map image", str(path), "a P2 image of integer pixel values") from None
+    if img.size and not (0 <= int(img.min()) and int(img.max()) <= maxval):
+        raise InvalidInputError("map image", f"{path}: values {int(img.min())} .. {int(img.max())}",
+                                f"pixel values within 0 .. maxval = {maxval}")
+    return img, maxval
 
 
-def _read_image(path: Path) -> np.ndarray:
+def _read_image(path: Path) -> tuple[np.ndarray, int, np.ndarray | None]:
+    """(values (H, W) as floats in ``0 .. maxval``, ``maxval``, alpha (H, W) in ``0 .. 1`` or None).
+    Colour pixels are the plain mean of their channels (as ROS ``map_server`` reads them); 16-bit
+    images keep their full range; any other image mode is refused."""
     if path.suffix.lower() in (".pgm", ".pnm"):
-        return read_pgm(path)
+        img, maxval = read_pgm(path)
+        return img.astype(float), maxval, None
     try:
         from PIL import Image
     except ImportError:                                # pragma: no cover - the maps extra
@@ -117,8 +129,28 @@ def _read_image(path: Path) -> np.ndarray:
         with Image.open(path) as im:
             if im.width * im.height > MAX_CELLS:
                 raise InvalidInputError("map image", f"{im.width} x {im.height}", f"at most {MAX_CELLS} pixels")
-            g = im.convert("L")
-            return np.asarray(g, dtype=np.int64)
+            mode = im.mode
+            pic: Any = im
+            if mode == "P":
+                pic, mode = im.convert("RGBA"), "RGBA"
+            elif mode == "1":
+                pic, mode = im.convert("L"), "L"
+            a = np.asarray(pic)
+            if mode in ("I;16", "I;16B", "I;16L", "I"):
+                v = a.astype(float)
+                if v.size and not (v.min() >= 0.0 and v.max() <= 65535.0):
+                    raise InvalidInputError("map image", f"{path}: {mode} values {v.min():g} .. {v.max():g}",
+                                            "16-bit values within 0 .. 65535")
+                return v, 65535, None
+            if mode == "L":
+                return a.astype(float), 255, None
+            if mode == "LA":
+                return a[..., 0].astype(float), 255, a[..., 1] / 255.0
+            if mode in ("RGB", "RGBA"):
+                v = a[..., :3].astype(float).mean(axis=2)
+                return v, 255, (a[..., 3] / 255.0 if mode == "RGBA" else None)
+            raise InvalidInputError("map image", f"{path}: image mode {mode}", "a grey, grey+alpha, RGB(A), palette or "
+                                    "16-bit grey image")
     except OSError as e:
         raise InvalidInputError("map image", str(path), f"a readable image ({e})") from None
 
@@ -191,14 +223,21 @@ def load_ros_map(yaml_path: str | Path, *, unknown_occupied: bool = False) -> Oc
     img_path = (p.parent / img_name) if not Path(img_name).is_absolute() else Path(img_name)
     if not img_path.is_file():
         raise InvalidInputError("map YAML image", str(img_path), "an existing image file (relative to the YAML's folder)")
-    img = _read_image(img_path)
+    img, maxval, alpha = _read_image(img_path)
     if mode == "raw":
         occupied = img > 100.0 * occ_t
         unknown = np.zeros_like(occupied)
     else:
-        prob = (img / 255.0) if negate else ((255 - img) / 255.0)
+        # the occupancy from the full range (no rounding to 8 bits); a translucent pixel is unknown
+        prob = (img / maxval) if negate else ((maxval - img) / maxval)
         occupied = prob > occ_t
         unknown = ~occupied & ~(prob < free_t)
+        if alpha is not None:
+            translucent = alpha < 1.0
+            unknown = unknown | (translucent & ~occupied)
+            occupied = occupied & ~translucent
+    if unknown_occupied:
+        occupied = occupied | unknown
     if unknown_occupied:
         occupied = occupied | unknown
     H = occupied.shape[0]

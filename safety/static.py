@@ -31,7 +31,9 @@ MAX_POLYGON_VERTICES = 1000
 
 def _simple(v: np.ndarray) -> bool:
     """No two non-adjacent edges of the closed polygon ``v`` (n, 2) intersect or touch, and no two
-    adjacent edges overlap (exact orientation tests on the floats)."""
+    adjacent edges overlap (orientation tests in floating point: a polygon simple or not only to
+    rounding may be judged either way; the signed distance stays 1-Lipschitz under the even-odd rule
+    even for a pinched polygon, so verdicts stay sound)."""
     n = v.shape[0]
     a = v
     b = np.roll(v, -1, axis=0)
@@ -86,6 +88,12 @@ class StaticPolygon:
     :class:`InvalidInputError` for anything else (too few vertices, a repeated vertex, crossing or
     touching edges, zero area)."""
 
+    vertices: NDArray[np.float64]
+    _a: NDArray[np.float64]
+    _b: NDArray[np.float64]
+    box_lo: NDArray[np.float64]
+    box_hi: NDArray[np.float64]
+
     def __init__(self, vertices: ArrayLike):
         v = V.array("polygon.vertices", vertices, (None, 2), maximum=LIM.MAX_COORDINATE)
         n = v.shape[0]
@@ -97,13 +105,16 @@ class StaticPolygon:
         if not _simple(v):
             raise InvalidInputError("polygon.vertices", v.tolist() if n <= 8 else f"{n} vertices",
                                     "a simple polygon (no repeated vertex, no two edges crossing or touching)")
-        self.vertices = v
-        self._a = v
-        self._b = np.roll(v, -1, axis=0)
-        self._a.setflags(write=False)
-        self._b.setflags(write=False)
-        self.box_lo = v.min(axis=0)
-        self.box_hi = v.max(axis=0)
+        b = np.roll(v, -1, axis=0)
+        b.setflags(write=False)
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        lo.setflags(write=False)
+        hi.setflags(write=False)
+        for name, val in (("vertices", v), ("_a", v), ("_b", b), ("box_lo", lo), ("box_hi", hi)):
+            object.__setattr__(self, name, val)
+
+    def __setattr__(self, name: str, value: object) -> None:
+        raise AttributeError(f"a StaticPolygon cannot change after it is checked (tried to set {name!r})")
 
     @property
     def edges(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

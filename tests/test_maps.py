@@ -73,9 +73,41 @@ def test_scale_and_raw_modes_and_16_bit_pgm(tmp_path):
     assert S.load_ros_map(_write_map(tmp_path, img, mode="scale")).occupied.tolist() == [[True, False, False, False]]
     assert S.load_ros_map(_write_map(tmp_path, img, mode="raw")).occupied.tolist() == [[False, True, True, True]]
     (tmp_path / "b.pgm").write_bytes(b"P5 2 1 65535\n" + np.array([0, 65535], ">u2").tobytes())
-    assert read_pgm(tmp_path / "b.pgm").tolist() == [[0, 255]]
+    img, maxval = read_pgm(tmp_path / "b.pgm")
+    assert img.tolist() == [[0, 65535]] and maxval == 65535
     (tmp_path / "c.pgm").write_text("P2\n2 2\n255\n0 255\n255 0\n")
-    assert read_pgm(tmp_path / "c.pgm").tolist() == [[0, 255], [255, 0]]
+    assert read_pgm(tmp_path / "c.pgm")[0].tolist() == [[0, 255], [255, 0]]
+    (tmp_path / "d.pgm").write_text("P2\n2 1\n100\n150 -20\n")        # values outside 0 .. maxval
+    with pytest.raises(S.InvalidInputError, match="maxval"):
+        read_pgm(tmp_path / "d.pgm")
+
+
+def _yaml(folder, image, negate=0):
+    (folder / "m.yaml").write_text(f"image: {image}\nresolution: 0.1\norigin: [0, 0, 0]\nnegate: {negate}\n"
+                                   "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    return folder / "m.yaml"
+
+
+def test_16_bit_colour_and_translucent_images_read_as_ros_does(tmp_path):
+    """(Found by an adversarial read: a 16-bit PNG was clipped to 8 bits and its walls vanished; colour
+    pixels were luminance-weighted; alpha was dropped; a 16-bit PGM with negate rounded towards free.)"""
+    from PIL import Image
+    v16 = np.array([[10000, 65535], [42600, 0]], dtype=np.uint16)      # p = 0.847, 0, 0.35, 1
+    Image.fromarray(v16).save(tmp_path / "w16.png")
+    assert S.load_ros_map(_yaml(tmp_path, "w16.png")).occupied.tolist() == [[True, False], [False, True]]
+    rgb = np.zeros((1, 2, 3), np.uint8)
+    rgb[0, 0] = (0, 255, 0)                                            # mean 85: p = 0.667, occupied
+    rgb[0, 1] = (255, 255, 255)
+    Image.fromarray(rgb, "RGB").save(tmp_path / "rgb.png")
+    assert S.load_ros_map(_yaml(tmp_path, "rgb.png")).occupied.tolist() == [[True, False]]
+    rgba = np.full((1, 2, 4), 255, np.uint8)
+    rgba[0, 0, 3] = 0                                                  # a transparent white pixel: unknown
+    Image.fromarray(rgba, "RGBA").save(tmp_path / "a.png")
+    assert S.load_ros_map(_yaml(tmp_path, "a.png")).occupied.tolist() == [[False, False]]
+    assert S.load_ros_map(_yaml(tmp_path, "a.png"), unknown_occupied=True).occupied.tolist() == [[True, False]]
+    (tmp_path / "n.pgm").write_bytes(b"P5 1 1 65535\n" + np.array([42600], ">u2").tobytes())
+    # negate: p = 42600 / 65535 = 0.650034 > 0.65: occupied (8-bit rounding had made it free)
+    assert S.load_ros_map(_yaml(tmp_path, "n.pgm", negate=1)).occupied.tolist() == [[True]]
 
 
 @pytest.mark.parametrize("yaml_text, field", [

@@ -244,3 +244,13 @@ def test_schemes_avoid_a_wall():
             d = sc.decide(s, [8.0, 0.0], world)
             if sc.name != "NLVO":
                 assert d.admissible and d.clearance > 0, sc.name
+
+
+def test_a_polygon_cannot_change_after_it_is_checked():
+    """(Found by an adversarial read: reassigning ``vertices`` left the engine, the digest and the
+    certificate checker on different polygons.)"""
+    p = S.StaticPolygon([[0, 0], [1, 0], [0, 1]])
+    with pytest.raises(AttributeError):
+        p.vertices = np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 2.0]])
+    with pytest.raises(ValueError):
+        p.vertices[0, 0] = 5.0
