@@ -1,9 +1,10 @@
 """Compiled engine of the heading models (numba): the meaning of :mod:`safety._bodies`, one maneuver
 at a time, with early exit at the first failing interval (docs/contract.md §13).
 
-Each model brings its compiled flow: :func:`adv_unicycle` (the closed form of
-:mod:`safety.unicycle`) and :func:`adv_car` (the Simpson quadrature of :mod:`safety.bicycle`, same
-panels and order); :func:`advance` dispatches on the model's number (:data:`MODEL_IDS`). Everything
+Each model brings its compiled flow, selected by the model's number (:data:`MODEL_IDS`):
+:func:`adv_unicycle` (the closed form of :mod:`safety.unicycle`), and for the car :func:`adv_car`
+(exact heading and speed) with :func:`car_piece` (its positions, by the Simpson panels of
+:mod:`safety.bicycle`, accumulated substep by substep). Everything
 else - maneuvers, samples, bounds, broad phase, rest phase, walls - sees only centres and speed
 bounds. The states agree with the vectorised step to an ulp or two (``sin``/``cos`` of two libraries);
 the verdicts are tested against the reference checker (tests/test_models_reference.py).
@@ -102,25 +103,14 @@ def car_piece(v, a, c, L, th, ta, tb, q):
 
 
 @njit(cache=True, fastmath=False)
-def adv_car(x, y, th, v, a, c, tau, L, panels=PANELS):
-    """The car's state ``tau`` into a period (:meth:`safety.Bicycle.advance`); ``panels = 0`` skips the
-    position (heading and speed only)."""
+def adv_car(th, v, a, c, tau, L):
+    """The car's heading and speed ``tau`` into a period (exact, :meth:`safety.Bicycle.advance`); its
+    position is :func:`car_piece`'s."""
     k = math.tan(c) / L
     stop = v / -a if a < 0.0 else np.inf
     t = min(tau, stop)
     v2 = 0.0 if tau >= stop else max(v + a * tau, 0.0)
-    th2 = th + k * (v * t + 0.5 * a * t * t)
-    if panels == 0:
-        return x, y, th2, v2
-    dx, dy = car_piece(v, a, c, L, th, 0.0, tau, panels)
-    return x + dx, y + dy, th2, v2
-
-
-@njit(cache=True, fastmath=False, inline="always")
-def advance(model, L, x, y, th, v, a, c, tau):
-    if model == 0:
-        return adv_unicycle(x, y, th, v, a, c, tau)
-    return adv_car(x, y, th, v, a, c, tau, L)
+    return th + k * (v * t + 0.5 * a * t * t), v2
 
 
 @njit(cache=True, fastmath=False, inline="always")
@@ -172,10 +162,10 @@ def path(model, L, amax, dt, m, offs, x, y, th, v, first_a, first_c, has_first, 
                 dx, dy = car_piece(v, a, cc, L, th, (i - 1) * h, tau, q)
                 cx += dx
                 cy += dy
-                _, _, ts_, vv = adv_car(x, y, th, v, a, cc, tau, L, 0)
+                ts_, vv = adv_car(th, v, a, cc, tau, L)
                 xs, ys = cx, cy
             else:
-                xs, ys, ts_, vv = advance(model, L, x, y, th, v, a, cc, tau)
+                xs, ys, ts_, vv = adv_unicycle(x, y, th, v, a, cc, tau)
             for d in range(D):
                 X[g, d, 0] = xs + offs[d] * math.cos(ts_)
                 X[g, d, 1] = ys + offs[d] * math.sin(ts_)
@@ -188,10 +178,10 @@ def path(model, L, amax, dt, m, offs, x, y, th, v, first_a, first_c, has_first, 
             g += 1
         if model == 1:
             dx, dy = car_piece(v, a, cc, L, th, (m - 1) * h, dt, q)
-            _, _, th2, v2 = adv_car(x, y, th, v, a, cc, dt, L, 0)
+            th2, v2 = adv_car(th, v, a, cc, dt, L)
             x2, y2 = cx + dx, cy + dy
         else:
-            x2, y2, th2, v2 = advance(model, L, x, y, th, v, a, cc, dt)
+            x2, y2, th2, v2 = adv_unicycle(x, y, th, v, a, cc, dt)
         if v2 <= REST_SNAP * (v + abs(a) * dt):
             v2 = 0.0
         if last:
@@ -285,7 +275,7 @@ def cruise(model, L, dt, m, offs, x, y, th, v, c, K, Xc, SPc, poses):
                 dx, dy = car_piece(v, 0.0, c, L, th, (s - 1) * h, tau, max(1, -(-PANELS // m)))
                 cx += dx
                 cy += dy
-                _, _, ts_, _ = adv_car(x, y, th, v, 0.0, c, tau, L, 0)
+                ts_, _ = adv_car(th, v, 0.0, c, tau, L)
                 xs, ys = cx, cy
             else:
                 xs, ys, ts_, _ = adv_unicycle(x, y, th, v, 0.0, c, tau)
@@ -296,7 +286,7 @@ def cruise(model, L, dt, m, offs, x, y, th, v, c, K, Xc, SPc, poses):
             g += 1
         if model == 1:
             dx, dy = car_piece(v, 0.0, c, L, th, (m - 1) * h, dt, max(1, -(-PANELS // m)))
-            _, _, th, _ = adv_car(x, y, th, v, 0.0, c, dt, L, 0)
+            th, _ = adv_car(th, v, 0.0, c, dt, L)
             x, y = cx + dx, cy + dy
         else:
             x, y, th, _ = adv_unicycle(x, y, th, v, 0.0, c, dt)
