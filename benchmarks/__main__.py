@@ -22,7 +22,6 @@ import hashlib
 import json
 import math
 import os
-import platform
 import sys
 import textwrap
 from pathlib import Path
@@ -33,9 +32,10 @@ from . import crowd, plots
 from .report import GROWTH_WHY, crowd_report, data_attribution, report
 from .indoor import IndoorConfig
 from .user import is_user_spec, load_factory
-from .runner import (CROWD_CSV_FIELDS, CrowdSpec, RunSpec, package_version, run_grid, scenario_of, to_csv,
+from .runner import (CROWD_CSV_FIELDS, CrowdSpec, Interrupted, RunSpec, provenance, run_grid, scenario_of, to_csv,
                      write_atomic)
 from .scenario import BenchmarkConfig
+from proofs.audit import parse_scheduler
 
 SCHEME_NAMES = ("TVDW", "NLVO", "ICS-AVOID")
 PEER_NAMES = ("ORCA", "CBF-QP", "DWA", "MPC")                                  # peers (docs/contract.md §16), on request
@@ -51,6 +51,8 @@ MAX_SEED = 2 ** 32 - 1   # the last seed, seed + runs - 1
 DT = BenchmarkConfig().dt  # the control period: shortest duration and t_F
 MAX_GROWTH = 10.0        # m/s, --growth (a disk growing faster than any person walks or runs)
 MAX_RADIUS_EXTRA = 100.0  # m, --max-radius-extra
+MAX_OBSTACLES = 500      # --obstacles
+MAX_SPEED = 50.0         # m/s, --speed
 
 QUICK = {"runs": 1, "duration": 10.0, "tf": [1.0, 5.0], "out": Path("results") / "quick",
          "schemes": list(SCHEME_NAMES)}
@@ -59,6 +61,7 @@ FULL = {"runs": 5, "duration": 120.0, "tf": [1.0, 3.0, 5.0], "out": Path("result
 CROWD = {"runs": 5, "duration": 120.0, "tf": [0.0], "out": Path("results") / "crowd",
          "schemes": list(CROWD_SCHEME_NAMES), "notion": list(NOTIONS), "growth": 0.5, "max_radius_extra": 0.5}
 CROWD_ONLY = ("data", "notion", "growth", "max_radius_extra")   # options refused with --scenario paper/indoor
+GRID_ONLY = ("robot", "obstacles", "speed")                        # options refused with --scenario crowd
 #: the robot models of ``--robot`` (paper scenario; docs/choices.md "Robot models")
 ROBOTS = ("point", "unicycle", "car")
 
@@ -156,14 +159,28 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=_bounded(int, 0, MAX_SEED, "a seed from 0 to 2**32 - 1"), default=0,
                    help="first seed (runs use seed, seed+1, ...; default 0)")
     p.add_argument("--workers", type=_bounded(int, 1, MAX_WORKERS, f"a number of processes from 1 to {MAX_WORKERS}"),
-                   default=2, help=f"processes (default 2: both cores; at most {MAX_WORKERS})")
+                   default=None, help=f"processes on this machine (default 2: both cores; at most {MAX_WORKERS})")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the grid on Dask (pip install 'ics-safety[dask]'): tcp://HOST:PORT of a running "
+                        "scheduler (dask scheduler / dask worker; the workers need this package, the same version), "
+                        "or local[:N] for a LocalCluster of N processes here (default 2); instead of --workers")
+    p.add_argument("-v", "--verbose", action="store_true", help="a line per finished run")
     p.add_argument("--out", type=Path, help="output folder (default results/, with --quick results/quick/, crowd results/crowd/)")
     p.add_argument("--quick", action="store_true", help="smoke run: 1 seed, 10 s, t_F 1 and 5, in results/quick/")
     p.add_argument("--no-plots", action="store_true", help="skip the plots (and remove old ones in --out)")
-    p.add_argument("--robot", choices=ROBOTS, default=None,
-                   help="paper: the robot model, point (the paper's robot A, default), unicycle (omega_max 1.5 rad/s) or "
+    p.add_argument("--animate", action="store_true",
+                   help="also write animation.gif: the trajectory run (ICS-AVOID, first seed, largest finite t_F) "
+                        "with the obstacles, their predicted futures and the robot's braking reach")
+    p.add_argument("--robot", choices=ROBOTS, default=None, nargs="+",
+                   help="paper: the robot model(s), a grid axis, point (the paper's robot A, default), unicycle (omega_max 1.5 rad/s) or "
                         "car (a 4 m x 1.8 m kinematic bicycle, wheelbase 2.5 m, steer_max 0.5 rad, three disks); "
-                        "the same a_max, v_max and dt; default --out results/ROBOT/ for unicycle and car")
+                        "the same a_max, v_max and dt; one model other than point: default --out results/ROBOT/")
+    p.add_argument("--obstacles", type=_bounded(int, 1, MAX_OBSTACLES, f"a number of obstacles from 1 to {MAX_OBSTACLES}"),
+                   nargs="+", metavar="N",
+                   help="a grid axis: the numbers of moving obstacles (paper: default 23; indoor: people, default 10)")
+    p.add_argument("--speed", type=_bounded(float, 0.0, MAX_SPEED, f"a speed from 0 to {MAX_SPEED:g} m/s"), nargs="+",
+                   metavar="LO HI", help="a grid axis: the obstacles' speed ranges, pairs LO HI in m/s (speeds drawn "
+                                         "uniformly in [LO, HI]; paper: default 1 10; indoor 0.5 1.5); e.g. 1 5 1 10")
     p.add_argument("--scenario", choices=("paper", "indoor", "crowd"), default="paper",
                    help="paper: the paper's random B-spline world (default); indoor: an office map with people walking "
                         "between rooms (§14); crowd: recorded pedestrians (§15)")
@@ -198,11 +215,31 @@ def _tf_text(t: float) -> str:
 
 def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> argparse.Namespace:
     a.notes = []
-    if a.robot not in (None, "point"):
+    if a.scheduler is not None:
+        if a.workers is not None:
+            p.error("argument --scheduler: not with --workers (the cluster's workers run the grid)")
+        try:
+            parse_scheduler(a.scheduler)
+        except InvalidInputError as e:
+            p.error(f"argument --scheduler: {e}")
+    a.workers = 2 if a.workers is None else a.workers
+    if a.animate and (a.no_plots or a.scenario == "crowd"):
+        p.error("argument --animate: " + ("not with --no-plots" if a.no_plots else
+                                          "only with --scenario paper or indoor"))
+    robots = a.robot or []
+    if any(r != "point" for r in robots):
         point_only = [n for n in a.schemes or [] if n in ("ORCA", "CBF-QP", "MPC")]
         if point_only:
-            p.error(f"argument --schemes: {', '.join(point_only)} drive the point mass only (--robot {a.robot} "
-                    "needs TVDW, NLVO, ICS-AVOID, DWA or your own)")
+            p.error(f"argument --schemes: {', '.join(point_only)} drive the point mass only (--robot "
+                    f"{' '.join(robots)} needs TVDW, NLVO, ICS-AVOID, DWA or your own)")
+    if a.speed is not None:
+        if len(a.speed) % 2:
+            p.error("argument --speed: expected pairs LO HI (an even number of values)")
+        pairs = [(a.speed[i], a.speed[i + 1]) for i in range(0, len(a.speed), 2)]
+        bad = [f"{lo:g} {hi:g}" for lo, hi in pairs if lo > hi]
+        if bad:
+            p.error(f"argument --speed: each pair is LO HI with LO <= HI, got {', '.join(bad)}")
+        a.speed = pairs
     for name in a.schemes or []:
         if name in CROWD_SCHEME_NAMES or name in PEER_NAMES:
             continue
@@ -217,7 +254,7 @@ def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> argparse.Nam
         for k in CROWD_ONLY:
             if getattr(a, k) is not None:
                 p.error(f"argument --{k.replace('_', '-')}: only with --scenario crowd")
-        if a.scenario == "indoor" and a.robot == "car":
+        if a.scenario == "indoor" and "car" in robots:
             p.error("argument --robot: --scenario indoor takes point or unicycle (the car's 4 m x 1.8 m body does "
                     "not fit the office's 1.6 m doorways)")
         if a.schemes is not None and crowd.BASELINE in a.schemes:
@@ -228,12 +265,14 @@ def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> argparse.Nam
         base = dict(QUICK if a.quick else FULL)
         if a.scenario == "indoor":
             base["out"] = Path("results") / "indoor" / ("quick" if a.quick else "") / (
-                a.robot if a.robot not in (None, "point") else "")
-        elif a.robot not in (None, "point"):
-            base["out"] = base["out"] / a.robot
+                robots[0] if len(set(robots)) == 1 and robots[0] != "point" else "")
+        elif len(set(robots)) == 1 and robots[0] != "point":
+            base["out"] = base["out"] / robots[0]
     else:
-        if a.robot is not None:
-            p.error("argument --robot: only with --scenario paper (the crowd benchmark's robot is the point mass)")
+        for k in GRID_ONLY:
+            if getattr(a, k) is not None:
+                p.error(f"argument --{k}: only with --scenario paper or indoor (the crowd benchmark's robot is the "
+                        "point mass, its people are recorded)")
         if a.quick:
             p.error("argument --quick: only with --scenario paper or indoor (a short crowd run: --runs 1 --duration 10)")
         base = CROWD
@@ -246,6 +285,12 @@ def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> argparse.Nam
     a.tf, dup_t = _unique(a.tf)
     dups = ([f"--schemes {' '.join(dup_s)}"] if dup_s else []) + \
            ([f"--tf {' '.join(_tf_text(t) for t in dup_t)}"] if dup_t else [])
+    for k in GRID_ONLY:
+        if getattr(a, k) is not None:
+            keep, dup = _unique(getattr(a, k))
+            setattr(a, k, keep)
+            dups += [f"--{k} " + " ".join(f"{v[0]:g} {v[1]:g}" if isinstance(v, tuple) else str(v) for v in dup)] \
+                if dup else []
     if a.scenario == "crowd":
         a.notion, dup_n = _unique(a.notion)
         dups += [f"--notion {' '.join(dup_n)}"] if dup_n else []
@@ -304,43 +349,96 @@ def _check_out(p: argparse.ArgumentParser, out: Path, config: dict) -> None:
 def main(argv=None) -> int:
     p = _parser()
     a = _validate(p, p.parse_args(argv))
+    a.argv = list(sys.argv[1:] if argv is None else argv)
     if a.scenario == "crowd":
         return _main_crowd(p, a)
     return _main_paper(p, a)
 
 
 def _main_paper(p: argparse.ArgumentParser, a: argparse.Namespace) -> int:
-    """The paper scenario and the indoor one (the same grid of runs, records and report layout)."""
+    """The paper scenario and the indoor one (the same grid of runs, records and report layout). The
+    grid's axes (--robot, --obstacles, --speed) give each run the values it sets differently from the
+    folder's configuration (a single --robot other than point is the folder's own robot)."""
     indoor = a.scenario == "indoor"
-    config: BenchmarkConfig | IndoorConfig = (IndoorConfig(duration=a.duration, robot_model=a.robot or "point") if indoor else
-                                              BenchmarkConfig(duration=a.duration, robot_model=a.robot or "point"))
+    robots = a.robot or ["point"]
+    Cfg = IndoorConfig if indoor else BenchmarkConfig
+    config: BenchmarkConfig | IndoorConfig = Cfg(duration=a.duration, robot_model=robots[0] if len(robots) == 1 else "point")
     out: Path = a.out
     _check_out(p, out, config.to_dict())
     if a.duplicates:
         print(f"note: repeated values dropped: {', '.join(a.duplicates)}", file=sys.stderr)
+    cells = []
+    for robot in robots:
+        for n in a.obstacles or [config.obstacles]:
+            for lo, hi in a.speed or [(config.speed_min, config.speed_max)]:
+                want = {"robot_model": robot, "obstacles": n, "speed_min": float(lo), "speed_max": float(hi)}
+                cells.append(tuple(sorted((k, v) for k, v in want.items() if getattr(config, k) != v)))
     settings = {"config": config.to_dict(), "schemes": a.schemes,
-                "t_f": ["inf" if math.isinf(t) else t for t in a.tf], "seeds": [a.seed + i for i in range(a.runs)]}
+                "t_f": ["inf" if math.isinf(t) else t for t in a.tf], "seeds": [a.seed + i for i in range(a.runs)],
+                "axes": {"robot_model": robots, "obstacles": a.obstacles or [config.obstacles],
+                         "speed": [list(v) for v in a.speed or [(config.speed_min, config.speed_max)]]}}
     write_atomic(out / "config.json", json.dumps(settings, indent=1))
-    specs = [RunSpec(sc, t, a.seed + i, a.duration) for sc in a.schemes for t in a.tf for i in range(a.runs)]
+    specs = [RunSpec(sc, t, a.seed + i, a.duration, cell) for cell in cells for sc in a.schemes for t in a.tf
+             for i in range(a.runs)]
     finite = [t for t in a.tf if not math.isinf(t)]
     traj_tf = max(finite) if finite else a.tf[0]
     traj_scheme = "ICS-AVOID" if "ICS-AVOID" in a.schemes else a.schemes[0]
-    traj_key = RunSpec(traj_scheme, traj_tf, a.seed, a.duration).key
-    records = run_grid(specs, config, out, workers=a.workers, trajectory_of=traj_key)
-    lean = [{k: v for k, v in r.items() if k != "trajectory"} for r in records]
-    write_atomic(out / "results.json", json.dumps({"settings": settings, "runs": lean}, indent=1, sort_keys=True))
+    # a trajectory per scheme on the same world (the first cell, seed and the largest finite t_F)
+    traj_specs = {sc: RunSpec(sc, traj_tf, a.seed, a.duration, cells[0]) for sc in a.schemes}
+    by_key, failures, executor = _sweep(a, specs, config, out, {s.key for s in traj_specs.values()})
+    lean = [{k: v for k, v in r.items() if k not in ("trajectory", "decision_times_ms")} for r in by_key.values()]
+    write_atomic(out / "results.json", json.dumps({"settings": settings, "provenance": provenance(executor, a.argv), "runs": lean,
+                                                   "failed": [f.to_dict() for f in failures]},
+                                                  indent=1, sort_keys=True))
     write_atomic(out / "results.csv", to_csv(lean))
-    text = report(lean, {**config.to_dict(), "runs": a.runs})
+    text = report(lean, {**config.to_dict(), "runs": a.runs}) + _failed_section(failures)
     write_atomic(out / "report.md", text)
     print(text)
-    if _plots_wanted(a, out, plots.remove_plots):
-        traj = next(r for s, r in zip(specs, records) if s.key == traj_key)
-        made = plots.plot_all(lean, scenario_of(config, a.seed), traj, out, slice_tf=traj_tf,
-                              paper=not indoor and config.robot_model == "point",
-                              slice_velocity=(1.0, 0.0) if indoor else (3.0, 0.0))
+    if lean and _plots_wanted(a, out, plots.remove_plots):
+        shown = traj_specs[traj_scheme].config(config)
+        trajs = {sc: by_key[s.key] for sc, s in traj_specs.items() if s.key in by_key}
+        made = plots.plot_all(lean, scenario_of(shown, a.seed), trajs.get(traj_scheme), out, slice_tf=traj_tf,
+                              paper=plots_paper(shown), slice_velocity=(1.0, 0.0) if indoor else (3.0, 0.0),
+                              trajectories_of=trajs, config=config.to_dict())
+        if a.animate and traj_scheme in trajs:
+            made.append(plots.animate(scenario_of(shown, a.seed), trajs[traj_scheme], out / "animation.gif"))
         print("plots: " + ", ".join(str(q) for q in made))
     print(f"results: {out / 'results.json'}, {out / 'results.csv'}, {out / 'report.md'}")
-    return 0
+    return _report_failures(failures, out)
+
+
+def plots_paper(config) -> bool:
+    """Whether the paper's Table I values belong beside these runs (the paper's settings exactly)."""
+    from .report import is_paper_setting
+    return is_paper_setting({"scenario": getattr(config, "scenario", "paper"), **config.to_dict()})
+
+
+def _sweep(a: argparse.Namespace, specs: list, config, out: Path, trajectory_of) -> tuple[dict, list, dict]:
+    """Run the grid (:func:`benchmarks.runner.run_grid`) as the options say: the finished records by key,
+    the failed runs (:class:`benchmarks.executor.Failure`) and the executor's provenance entry."""
+    failures: list = []
+    executor = {"scheduler": a.scheduler} if a.scheduler else {"workers": a.workers}
+    records = run_grid(specs, config, out, workers=a.workers, scheduler=a.scheduler, trajectory_of=trajectory_of,
+                       verbose=a.verbose, failures=failures)
+    done = [s for s in specs if (out / "runs" / f"{s.key}.json").exists()]   # run_grid's records, in order
+    return {s.key: r for s, r in zip(done, records)}, failures, executor
+
+
+def _report_failures(failures: list, out: Path) -> int:
+    """Each failed run's traceback on stderr (also in OUT/failed/); the exit status: 1 if any failed."""
+    for f in failures:
+        print(f"run {f.key} failed ({out / 'failed' / (f.key + '.txt')}):\n{f.traceback}", file=sys.stderr)
+    if failures:
+        print(f"{len(failures)} run(s) failed; the others are in the results. Fix the cause and run the same "
+              "command again: only the failed runs are made.", file=sys.stderr)
+    return 1 if failures else 0
+
+
+def _failed_section(failures: list) -> str:
+    if not failures:
+        return ""
+    return "\n\n## Failed runs\n\n" + "\n".join(f"- {f.key}: {f.error}" for f in failures) + \
+        "\n\nTheir tracebacks are in failed/ beside this report; the tables above leave them out.\n"
 
 
 def _plots_wanted(a: argparse.Namespace, out: Path, remove) -> bool:
@@ -443,22 +541,21 @@ def _main_crowd(p: argparse.ArgumentParser, a: argparse.Namespace) -> int:
     specs = [spec(s, sc, n, t, a.seed + i) for s in scenes for sc, n in variants for t in a.tf for i in range(a.runs)]
     shown = next((v for v in (("ICS-AVOID", "passive"), ("ICS-AVOID", "ics")) if v in variants), variants[0])
     traj_specs = {s["scene"]: spec(s, shown[0], shown[1], a.tf[0], a.seed) for s in scenes}
-    records = run_grid(specs, None, out, workers=a.workers, trajectory_of={t.key for t in traj_specs.values()})
-    lean = [{k: v for k, v in r.items() if k not in ("trajectory", "events")} for r in records]
-    provenance = {"package": "ics-safety", "version": package_version(), "python": platform.python_version()}
-    write_atomic(out / "results.json", json.dumps({"settings": settings, "provenance": provenance, "runs": lean},
+    by_key, failures, executor = _sweep(a, specs, None, out, {t.key for t in traj_specs.values()})
+    lean = [{k: v for k, v in r.items() if k not in ("trajectory", "events")} for r in by_key.values()]
+    write_atomic(out / "results.json", json.dumps({"settings": settings, "provenance": provenance(executor, a.argv), "runs": lean,
+                                                   "failed": [f.to_dict() for f in failures]},
                                                   indent=1, sort_keys=True))
     write_atomic(out / "results.csv", to_csv(lean, CROWD_CSV_FIELDS))
-    text = crowd_report(lean, settings)
+    text = crowd_report(lean, settings) + _failed_section(failures)
     write_atomic(out / "report.md", text)
     print(text)
-    if _plots_wanted(a, out, plots.remove_crowd_plots):
-        by_key = {s.key: r for s, r in zip(specs, records)}
-        traj = {label: by_key[t.key] for label, t in traj_specs.items()}
+    if lean and _plots_wanted(a, out, plots.remove_crowd_plots):
+        traj = {label: by_key[t.key] for label, t in traj_specs.items() if t.key in by_key}
         made = plots.crowd_plot_all(lean, scenes, traj, out, names)
         print("plots: " + ", ".join(str(q) for q in made))
     print(f"results: {out / 'results.json'}, {out / 'results.csv'}, {out / 'report.md'}")
-    return 0
+    return _report_failures(failures, out)
 
 
 if __name__ == "__main__":
@@ -466,3 +563,10 @@ if __name__ == "__main__":
         sys.exit(main())
     except InvalidInputError as e:
         raise SystemExit(f"error: {e}")
+    except Interrupted as e:         # the first Ctrl-C during the runs: finished runs kept, one line
+        print(f"\n{e}", file=sys.stderr)
+        sys.exit(130)
+    except KeyboardInterrupt:        # before or after the runs (setting up, the report, the plots)
+        print("\ninterrupted (the finished runs are kept in the output folder's runs/; run the same command "
+              "again to resume)", file=sys.stderr)
+        sys.exit(130)

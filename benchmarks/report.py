@@ -12,7 +12,8 @@ from collections import defaultdict
 
 import numpy as np
 
-__all__ = ["PAPER", "table_i", "collisions_apart", "summary", "findings", "mean_ci", "report", "crowd_report", "crowd_table",
+__all__ = ["PAPER", "table_i", "collisions_apart", "summary", "findings", "mean_ci", "interval", "fmt_interval",
+           "paired", "INTERVAL_RULE", "PAPER_SETTINGS", "is_paper_setting", "sweep_table", "report", "crowd_report", "crowd_table",
            "data_attribution", "GROWTH_WHY"]
 
 #: Table I of the paper: collisions per 2-minute run, runs 1-5, for t_F = 1, 3, 5 s.
@@ -40,6 +41,66 @@ def mean_ci(values: list[float]) -> tuple[float, float]:
     return float(a.mean()), float(t.ppf(0.975, len(a) - 1) * a.std(ddof=1) / math.sqrt(len(a)))
 
 
+#: how the report's intervals are made (said under every table that shows them)
+INTERVAL_RULE = ("95% intervals for the mean over runs: for counts (collisions, goals, steps) the wider of the Student "
+                 "t interval and the exact Poisson (Garwood) interval, truncated at 0 - the first allows for runs "
+                 "that differ more than a Poisson count would, the second keeps an honest width when every run "
+                 "gives the same count (0 collisions in 5 runs: [0, 0.7], not [0, 0]); Student t truncated at 0 "
+                 "for distances; no interval from one run")
+
+
+def interval(values, count: bool = True) -> tuple[float, float | None, float | None]:
+    """The mean of ``values`` (non-negative) and a 95% interval for it, never below zero: with
+    ``count`` (whole numbers: collisions, goals, steps), the union of the Student t interval and
+    the exact Poisson (Garwood) interval for the mean of n counts, ``[chi2(0.025; 2k) / 2n,
+    chi2(0.975; 2k + 2) / 2n]`` for the total k; otherwise the Student t interval; truncated at 0.
+    One value (or none) gives no interval: ``(mean, None, None)``."""
+    a = np.asarray(values, float)
+    n = len(a)
+    if n == 0:
+        return math.nan, None, None
+    m = float(a.mean())
+    if n < 2:
+        return m, None, None
+    from scipy.stats import chi2, t
+    h = float(t.ppf(0.975, n - 1) * a.std(ddof=1) / math.sqrt(n))
+    lo, hi = m - h, m + h
+    if count and np.all(a == np.round(a)):
+        k = float(a.sum())
+        lo = min(lo, float(chi2.ppf(0.025, 2 * k)) / (2 * n) if k > 0 else 0.0)
+        hi = max(hi, float(chi2.ppf(0.975, 2 * k + 2)) / (2 * n))
+    return m, max(lo, 0.0), max(hi, 0.0)
+
+
+def fmt_interval(values, fmt: str = "{:.1f}", count: bool = True, bold: bool = False) -> str:
+    """``"mean [lo, hi]"`` (:func:`interval`), or the mean alone for one run."""
+    m, lo, hi = interval(values, count)
+    text = fmt.format(m)
+    text = f"**{text}**" if bold else text
+    return text if lo is None else f"{text} [{fmt.format(lo)}, {fmt.format(hi)}]"
+
+
+def paired(a: list[dict], b: list[dict], key: str = "collisions") -> tuple[int, float, float | None, float | None, bool]:
+    """``b`` against ``a``, run by run on the seeds both have (the same world for both schemes): the
+    number of pairs, the mean difference b - a, its 95% interval and whether it excludes 0 (the two
+    are *separated*). The interval is Student t on the differences; when they are all equal (no
+    spread to estimate from) separation needs the exact sign test instead (every pair the same sign,
+    2 * 0.5^n < 0.05: n >= 6). One pair separates nothing."""
+    sa = {r["seed"]: r[key] for r in a}
+    d = np.array([r[key] - sa[r["seed"]] for r in b if r["seed"] in sa], float)
+    n = len(d)
+    if n == 0:
+        return 0, math.nan, None, None, False
+    m = float(d.mean())
+    if n < 2:
+        return n, m, None, None, False
+    if float(d.std(ddof=1)) == 0.0:
+        return n, m, m, m, m != 0.0 and 2 * 0.5 ** n < 0.05
+    from scipy.stats import t
+    h = float(t.ppf(0.975, n - 1) * d.std(ddof=1) / math.sqrt(n))
+    return n, m, m - h, m + h, (m - h > 0.0) or (m + h < 0.0)
+
+
 def _group(records):
     g = defaultdict(list)
     for r in records:
@@ -49,36 +110,47 @@ def _group(records):
     return g
 
 
+#: beyond this many seeds Table I gives the averages only (each run is in results.csv)
+MAX_ROWS = 10
+
+
 def table_i(records: list[dict], paper_numbers: bool = True) -> str:
-    """Collisions per run, each run and the average, per scheme and t_F; the paper's value in brackets
-    (only with ``paper_numbers``: the paper's robot)."""
+    """Collisions per run, each run (labelled by its seed, as in results.json) and the average with its
+    interval (:func:`interval`), per scheme and t_F; with ``paper_numbers`` (the paper's settings) the
+    paper's value in brackets, its run i beside our i-th seed."""
     PAPER_ = PAPER if paper_numbers else {}
     g = _group(records)
     schemes = list(dict.fromkeys(r["scheme"] for r in records))
     tfs = sorted({_tf(r["t_f"]) for r in records})
-    head = "| Scheme | Run | " + " | ".join(f"TF={_tf_text(t)} s" for t in tfs) + " |"
+    head = "| Scheme | Seed | " + " | ".join(f"TF={_tf_text(t)} s" for t in tfs) + " |"
     lines = [head, "|" + "---|" * (2 + len(tfs))]
     for sc in schemes:
-        n = max(len(g[(sc, t)]) for t in tfs)
-        for i in range(n):
+        seeds = sorted({r["seed"] for t in tfs for r in g.get((sc, t), [])})
+        shown = seeds if len(seeds) <= MAX_ROWS else []
+        for i, seed in enumerate(shown):
             cells = []
             for t in tfs:
-                runs = g[(sc, t)]
-                ours = str(runs[i]["collisions"]) if i < len(runs) else "-"
+                run = next((r for r in g.get((sc, t), []) if r["seed"] == seed), None)
+                ours = str(run["collisions"]) if run is not None else "-"
                 paper = PAPER_.get(sc, {}).get(t)
                 cells.append(ours + (f" ({paper[i]})" if paper and i < len(paper) else ""))
-            lines.append(f"| {sc if i == 0 else ''} | {i + 1} | " + " | ".join(cells) + " |")
+            lines.append(f"| {sc if i == 0 else ''} | {seed} | " + " | ".join(cells) + " |")
         cells = []
         for t in tfs:
-            m, h = mean_ci([r["collisions"] for r in g[(sc, t)]])
+            runs = g.get((sc, t), [])
             paper = PAPER_.get(sc, {}).get(t)
-            txt = f"**{m:.1f}**" + (f" ± {h:.1f}" if len(g[(sc, t)]) >= 2 else "")
+            txt = fmt_interval([r["collisions"] for r in runs], bold=True) if runs else "-"
             cells.append(txt + (f" ({np.mean(paper):.1f})" if paper else ""))
-        lines.append(f"| | Average | " + " | ".join(cells) + " |")
+        label = "Average" if shown else f"Average of {len(seeds)} seeds"
+        lines.append(f"| {sc if not shown else ''} | {label} | " + " | ".join(cells) + " |")
     lines.append("")
-    lines.append(("Our collisions per run; the paper's Table I value in brackets; averages" if paper_numbers else
-                  "Our collisions per run (another robot than the paper's: no paper values); averages")
-                 + " with the half-width of a 95% confidence interval (Student t over runs).")
+    lines.append(("Our collisions per run, rows labelled by seed; the paper's Table I value in brackets (its run i "
+                  "beside our i-th seed: the paper's worlds are not ours, only the setting is); averages"
+                  if paper_numbers else
+                  "Our collisions per run, rows labelled by seed (no paper values: the settings are not the paper's); "
+                  "averages") + f" with {INTERVAL_RULE}."
+                 + (f" More than {MAX_ROWS} seeds: the averages only (every run is in results.csv)."
+                    if any(len({r['seed'] for r in v}) > MAX_ROWS for v in g.values()) else ""))
     return "\n".join(lines)
 
 
@@ -95,39 +167,90 @@ def summary(records: list[dict]) -> str:
     lines = ["| Scheme | TF (s) | runs | collisions | goals reached | distance (m) | no admissible control (steps) "
              "| the scheme's own failures (steps per run) | decision ms median | decision ms p99 |", "|" + "---|" * 10]
     for (sc, t), runs in g.items():
-        def mc(key, fmt="{:.1f}"):
-            m, h = mean_ci([r[key] for r in runs])
-            return fmt.format(m) + (f" ± {fmt.format(h)}" if len(runs) >= 2 else "")
+        def mc(key, fmt="{:.1f}", count=True):
+            return fmt_interval([r[key] for r in runs], fmt, count)
         lines.append(f"| {sc} | {_tf_text(t)} | {len(runs)} | {mc('collisions')} | {mc('goals_reached')} | "
-                     f"{mc('distance', '{:.0f}')} | {mc('no_admissible_steps')} | {_events(runs)} | "
+                     f"{mc('distance', '{:.0f}', False)} | {mc('no_admissible_steps')} | {_events(runs)} | "
                      f"{np.median([r['decision_ms_median'] for r in runs]):.2f} | "
                      f"{max(r['decision_ms_p99'] for r in runs):.2f} |")
     lines.append("")
-    lines.append("Means over runs (± 95% CI); decision time: median of the runs' medians, and the largest p99. "
-                 "The schemes' own failures: steps in which a scheme fell back (nothing passed its test), relaxed "
+    lines.append(f"Means over runs with {INTERVAL_RULE}. Decision time: median of the runs' medians, and the largest "
+                 "p99. The schemes' own failures: steps in which a scheme fell back (nothing passed its test), relaxed "
                  "its program, had its control clipped to the robot's bounds, or its solver failed (docs/choices.md "
                  "\"Peers\").")
     return "\n".join(lines)
 
 
+def _versus(g: dict, best: str, other: str, t: float) -> str:
+    n, m, lo, hi, sep = paired(g[(best, t)], g[(other, t)])
+    mean = float(np.mean([r["collisions"] for r in g[(other, t)]]))
+    if n == 0:
+        return f"{other} {mean:.1f} (no seed in common)"
+    diff = f"{m:+.1f}" + (f" [{lo:+.1f}, {hi:+.1f}]" if lo is not None else "")
+    if m == 0.0 and (lo is None or lo == hi):
+        verdict = "the same" if lo is not None else f"tied with {n} run"
+    elif sep:
+        verdict = "more, separated"
+    else:
+        verdict = f"not separated with {n} run{'s' if n != 1 else ''}"
+    return f"{other} {mean:.1f} ({diff}: {verdict})"
+
+
 def findings(records: list[dict], paper_numbers: bool = True) -> str:
-    """Do the paper's findings hold: ICS-AVOID best at every t_F, zero at t_F = 3 and 5 s, TVDW worst?"""
+    """What the runs show, with the care their number allows: at each t_F the scheme(s) with the
+    fewest collisions (ties said as ties), every other scheme against it paired by seed (the same
+    world for both) with the interval of the difference and whether it is separated from zero
+    (:func:`paired`); then the paper's claims (ICS-AVOID fewest at every t_F, zero at t_F = 3 and
+    5 s, TVDW most), each qualified where the runs do not separate it."""
     g = _group(records)
     tfs = sorted({_tf(r["t_f"]) for r in records})
-    schemes = sorted({r["scheme"] for r in records})
+    schemes = list(dict.fromkeys(r["scheme"] for r in records))
     mean = {k: float(np.mean([r["collisions"] for r in v])) for k, v in g.items()}
     out = []
-    if "ICS-AVOID" in schemes and len(schemes) > 1:
-        best = all(mean[("ICS-AVOID", t)] <= min(mean[(s, t)] for s in schemes) for t in tfs)
-        out.append(f"- ICS-AVOID has the fewest collisions at every t_F: {'yes' if best else 'no'}")
+    open_at: dict[str, list[float]] = defaultdict(list)    # scheme -> t_F where another is not separated from it
+    fewest: dict[float, list[str]] = {}
+    for t in tfs:
+        here = [s for s in schemes if (s, t) in g]
+        if len(here) < 2:
+            continue
+        low = min(mean[(s, t)] for s in here)
+        best = [s for s in here if mean[(s, t)] == low]
+        fewest[t] = best
+        lead = best[0]
+        others = [s for s in sorted(here, key=lambda s: mean[(s, t)]) if s != lead]
+        parts = [_versus(g, lead, o, t) for o in others]
+        who = (f"{' and '.join(best)} tied at {low:.1f}" if len(best) > 1 else f"{lead} {low:.1f}") + " per run"
+        out.append(f"- t_F = {_tf_text(t)} s: fewest collisions: {who}; against {lead}, paired by seed: "
+                   + "; ".join(parts))
+        for s in here:
+            if any(not paired(g[(s, t)], g[(o, t)])[4] for o in here if o != s):
+                open_at[s].append(t)
+    if "ICS-AVOID" in schemes and len(schemes) > 1 and fewest:
+        ics_best = all("ICS-AVOID" in b for b in fewest.values())
+        q = open_at.get("ICS-AVOID", [])
+        behind = [f"at t_F = {_tf_text(t)} s {b[0]} has fewer, " + (
+            "separated" if paired(g[(b[0], t)], g[("ICS-AVOID", t)])[4] else
+            f"not separated with {len(g[('ICS-AVOID', t)])} runs") for t, b in fewest.items() if "ICS-AVOID" not in b]
+        out.append(f"- ICS-AVOID has the fewest collisions at every t_F: {'yes' if ics_best else 'no'}"
+                   + (f" (tied with or not separated from another scheme at t_F = {', '.join(_tf_text(t) for t in q)} s)"
+                      if ics_best and q else "") + (f" ({'; '.join(behind)})" if behind else ""))
         for t in (3.0, 5.0):
             if ("ICS-AVOID", t) in mean:
-                out.append(f"- ICS-AVOID collisions at t_F = {t:g} s: {mean[('ICS-AVOID', t)]:.1f} per run"
-                           + (" (paper: 0)" if paper_numbers else ""))
-    if "TVDW" in schemes and len(schemes) > 1:
-        worst = all(mean[("TVDW", t)] >= max(mean[(s, t)] for s in schemes) for t in tfs)
-        out.append(f"- TVDW has the most collisions at every t_F: {'yes' if worst else 'no'}")
+                m = fmt_interval([r["collisions"] for r in g[("ICS-AVOID", t)]])
+                out.append(f"- ICS-AVOID collisions at t_F = {t:g} s: {m} per run" + (" (paper: 0)" if paper_numbers else ""))
+    if "TVDW" in schemes and len(schemes) > 1 and fewest:
+        worst = all(mean[("TVDW", t)] >= max(mean[(s, t)] for s in schemes if (s, t) in mean) for t in fewest)
+        q = open_at.get("TVDW", [])
+        out.append(f"- TVDW has the most collisions at every t_F: {'yes' if worst else 'no'}"
+                   + (f" (not separated from another scheme at t_F = {', '.join(_tf_text(t) for t in q)} s)"
+                      if worst and q else ""))
     out += _same_runs(g, tfs)
+    if not fewest:
+        return "\n".join(out) or "- one scheme per t_F: nothing to compare"
+    out.append("")
+    out.append("Separated: the 95% interval of the mean per-seed difference excludes 0 (Student t on the differences; "
+               "the exact sign test when they are all equal); not separated: these runs cannot tell the two apart - "
+               "more seeds (--runs) may.")
     return "\n".join(out)
 
 
@@ -164,12 +287,11 @@ def collisions_apart(records: list[dict]) -> str:
     lines = ["| Scheme | TF (s) | runs | with moving obstacles | with walls | total |", "|" + "---|" * 6]
     for (sc, t), runs in g.items():
         def mc(key):
-            m, h = mean_ci([r[key] for r in runs])
-            return f"{m:.1f}" + (f" ± {h:.1f}" if len(runs) >= 2 else "")
+            return fmt_interval([r[key] for r in runs])
         lines.append(f"| {sc} | {_tf_text(t)} | {len(runs)} | {mc('obstacle_collisions')} | {mc('wall_collisions')} | "
                      f"{mc('collisions')} |")
     lines.append("")
-    lines.append("Means over runs (± 95% CI, Student t). A wall is any static geometry: the map's polygons and "
+    lines.append(f"Means over runs with {INTERVAL_RULE}. A wall is any static geometry: the map's polygons and "
                  "the workspace's edges.")
     return "\n".join(lines)
 
@@ -182,25 +304,79 @@ INDOOR_WHAT = ("The robot (radius 0.3 m, a_max 2 m/s^2, v_max 1.5 m/s; robot_mod
                "motion up to t_F, then straight on. No paper values: the paper has no such scenario.")
 
 
+#: the paper's setting (§IV): its numbers are shown only for runs made with exactly these values
+PAPER_SETTINGS = {"size": 100.0, "obstacles": 23, "control_points": 10, "speed_min": 1.0, "speed_max": 10.0,
+                  "obstacle_radius": 1.0, "robot_radius": 0.5, "a_max": 3.0, "v_max": 5.0, "dt": 0.1,
+                  "duration": 120.0, "robot_model": "point"}
+#: the grid's axes (``--robot``, ``--obstacles``, ``--speed``): a record's cell
+CELL = ("robot_model", "obstacles", "speed_min", "speed_max")
+
+
+def is_paper_setting(config: dict) -> bool:
+    """Whether ``config`` (a run's settings) is the paper's: its scenario and every value of
+    :data:`PAPER_SETTINGS`."""
+    return config.get("scenario", "paper") == "paper" and all(config.get(k) == v for k, v in PAPER_SETTINGS.items())
+
+
+def _cell(r: dict, config: dict) -> tuple:
+    """A record's cell; records made before the axes were recorded take the sweep's values (or the
+    defaults, for a robot model older configurations did not name)."""
+    return tuple(r.get(k, config.get(k, PAPER_SETTINGS[k])) for k in CELL)
+
+
+def _cell_text(cell: tuple) -> str:
+    robot, n, lo, hi = cell
+    return f"robot {robot}, {n} obstacles, speeds {lo:g}-{hi:g} m/s"
+
+
+def sweep_table(records: list[dict], config: dict) -> str:
+    """Collisions per run (mean and interval) for every scheme and t_F (rows) in every cell of the grid's
+    axes (columns)."""
+    cells = list(dict.fromkeys(_cell(r, config) for r in records))
+    g: dict = defaultdict(list)
+    for r in records:
+        g[(r["scheme"], _tf(r["t_f"]), _cell(r, config))].append(r)
+    rows = list(dict.fromkeys((r["scheme"], _tf(r["t_f"])) for r in records))
+    lines = ["| Scheme | TF (s) | " + " | ".join(_cell_text(c) for c in cells) + " |", "|" + "---|" * (2 + len(cells))]
+    for sc, t in rows:
+        vals = []
+        for c in cells:
+            runs = g.get((sc, t, c), [])
+            vals.append(f"{fmt_interval([r['collisions'] for r in runs])} (n={len(runs)})" if runs else "-")
+        lines.append(f"| {sc} | {_tf_text(t)} | " + " | ".join(vals) + " |")
+    lines.append("")
+    lines.append(f"Collisions per run in each cell of the sweep (n runs), with {INTERVAL_RULE}; "
+                 "collisions_vs_<axis>.png draws them against each swept axis.")
+    return "\n".join(lines)
+
+
 def report(records: list[dict], config: dict) -> str:
+    """The Markdown report of a paper-scenario (or indoor) sweep: for each cell of the grid's axes, Table
+    I (the paper's values only where its settings are the paper's), the findings and the extended
+    figures; a sweep over several cells opens with :func:`sweep_table`."""
     cfg = ", ".join(f"{k}={v}" for k, v in config.items())
-    robot = config.get("robot_model", "point")
-    if config.get("scenario") == "indoor":
-        return "\n\n".join([
-            "## Indoor: collisions per run", INDOOR_WHAT,
-            table_i(records, paper_numbers=False),
-            "## Walls and moving obstacles apart", collisions_apart(records),
-            "## Findings", findings(records, paper_numbers=False),
-            "## Beyond collisions", summary(records),
-            "## Settings", cfg,
-        ]) + "\n"
-    return "\n\n".join([
-        "## Table I: collisions per run" + ("" if robot == "point" else f" (robot: {robot})"),
-        table_i(records, paper_numbers=robot == "point"),
-        "## Findings", findings(records, paper_numbers=robot == "point"),
-        "## Beyond Table I", summary(records),
-        "## Settings", cfg,
-    ]) + "\n"
+    cells = list(dict.fromkeys(_cell(r, config) for r in records)) or [_cell({}, config)]
+    indoor = config.get("scenario") == "indoor"
+    parts: list[str] = []
+    if len(cells) > 1:
+        parts += ["## Sweep: collisions per run", sweep_table(records, config)]
+    for cell in cells:
+        recs = [r for r in records if _cell(r, config) == cell]
+        here = {**config, **dict(zip(CELL, cell))}
+        paper = is_paper_setting(here)
+        where = f" ({_cell_text(cell)})" if len(cells) > 1 else (
+            "" if cell[0] == "point" else f" (robot: {cell[0]})")
+        if indoor:
+            parts += [f"## Indoor: collisions per run{where}", INDOOR_WHAT, table_i(recs, paper_numbers=False),
+                      f"## Walls and moving obstacles apart{where}", collisions_apart(recs),
+                      f"## Findings{where}", findings(recs, paper_numbers=False),
+                      f"## Beyond collisions{where}", summary(recs)]
+        else:
+            parts += [f"## Table I: collisions per run{where}", table_i(recs, paper_numbers=paper),
+                      f"## Findings{where}", findings(recs, paper_numbers=paper),
+                      f"## Beyond Table I{where}", summary(recs)]
+    parts += ["## Settings", cfg]
+    return "\n\n".join(parts) + "\n"
 
 
 # ------------------------------------------------------------------------------------------ crowds
@@ -225,8 +401,7 @@ def _variant(r: dict) -> str:
 
 
 def _fmt_mean(values: list[float], fmt: str = "{:.1f}", ci: bool = False) -> str:
-    m, h = mean_ci(values)
-    return fmt.format(m) + (f" ± {fmt.format(h)}" if ci and len(values) >= 2 else "")
+    return fmt_interval(values, fmt) if ci else fmt.format(interval(values)[0])
 
 
 def crowd_table(records: list[dict], order: list[str] | None = None) -> str:
@@ -337,7 +512,7 @@ def crowd_report(records: list[dict], settings: dict) -> str:
                  "rest); informative for NLVO and the baseline: "
                  + ", ".join(f"{v} {n[1]} while moving ({n[0] - n[1]} at rest)" if v.endswith(" passive")
                              else f"{v} {n[0]}" for v, n in bugs.items()) + ".")
-    parts.append("Columns: means per run (± the half-width of a 95% confidence interval over runs, Student t). "
+    parts.append(f"Columns: means per run (collisions with {INTERVAL_RULE}). "
                  "Active collisions: the robot moving at contact; passive: at rest for the whole step (each contact "
                  "episode counted once, when it begins). With unseen people: contacts (active or passive) with "
                  "people who appeared during the step, not in its model. Model violations: steps in which some "

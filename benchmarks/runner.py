@@ -25,7 +25,6 @@ import sys
 import re
 import time
 from collections.abc import Collection
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -42,27 +41,46 @@ if TYPE_CHECKING:
     from .indoor import IndoorConfig
 
 __all__ = ["RunSpec", "CrowdSpec", "make_scheme", "scenario_of", "run_grid", "write_atomic", "to_csv", "package_version",
-           "FIELDS", "CROWD_CSV_FIELDS", "CROWD_EXTRA_FIELDS"]
+           "FIELDS", "CROWD_CSV_FIELDS", "CROWD_EXTRA_FIELDS", "Interrupted",
+           "provenance", "AXES", "AXIS_FIELDS"]
 
-FIELDS = ["scheme", "t_f", "seed", "duration", "collisions", "obstacle_collisions", "wall_collisions",
+FIELDS = ["scheme", "t_f", "seed", "robot_model", "obstacles", "speed_min", "speed_max", "duration", "collisions", "obstacle_collisions", "wall_collisions",
           "goals_reached", "distance", "steps", "no_admissible_steps", "decision_ms_median", "decision_ms_p99"]
+
+
+#: the grid's axes beyond scheme, t_F and seed (``--obstacles``, ``--speed``, ``--robot``): the
+#: configuration fields a run may set for itself, and the tag each puts in a run's key
+AXES = {"obstacles": "n", "speed_min": "vmin", "speed_max": "vmax", "robot_model": ""}
+#: the parameters every record carries (their values for that run), beyond the simulator's fields
+AXIS_FIELDS = ["robot_model", "obstacles", "speed_min", "speed_max"]
 
 
 @dataclass(frozen=True)
 class RunSpec:
+    """One run of the paper's (or the indoor) grid: ``scheme`` at ``t_f`` on the world of ``seed`` for
+    ``duration`` s; ``axes``: the configuration fields this run sets differently from the sweep's
+    (:data:`AXES`: the number of obstacles, their speed range, the robot model), as sorted pairs."""
+
     scheme: str
     t_f: float
     seed: int
     duration: float
+    axes: tuple[tuple[str, object], ...] = ()
 
     @property
     def key(self) -> str:
         tf = "inf" if math.isinf(self.t_f) else f"{self.t_f:g}"
-        return f"{spec_filename(self.scheme)}_tf{tf}_seed{self.seed}"
+        tags = "".join(f"_{AXES[k]}{v:g}" if isinstance(v, (int, float)) else f"_{v}" for k, v in self.axes)
+        return f"{spec_filename(self.scheme)}_tf{tf}_seed{self.seed}{tags}"
+
+    def config(self, config: "BenchmarkConfig | IndoorConfig") -> "BenchmarkConfig | IndoorConfig":
+        """The sweep's configuration with this run's axes set."""
+        import dataclasses
+        return dataclasses.replace(config, **dict(self.axes)) if self.axes else config  # type: ignore[arg-type]
 
     def run(self, config: "BenchmarkConfig | IndoorConfig", record_trajectory: bool) -> dict:
         """The run's record (with its ``"trajectory"`` if asked)."""
-        return _run_one(self, config, record_trajectory)
+        return _run_one(self, self.config(config), record_trajectory)
 
 
 #: what a crowd run's record holds beyond :data:`benchmarks.crowd.CROWD_FIELDS`: the scene's label, the
@@ -82,6 +100,49 @@ def package_version() -> str:
         return metadata.version("ics-safety")
     except metadata.PackageNotFoundError:   # pragma: no cover - run from a bare checkout
         return "unknown"
+
+
+#: the libraries whose versions a result's provenance records (None: not installed)
+PROVENANCE_LIBRARIES = ("numpy", "numba", "scipy", "clarabel", "matplotlib", "tqdm", "dask", "distributed", "pyrvo",
+                        "cvxpy", "casadi", "shapely")
+
+
+def _git_commit() -> tuple[str | None, bool | None]:
+    """The commit of the checkout the package runs from, and whether tracked files differ from it;
+    (None, None) for an installed copy or without git."""
+    import subprocess
+    root = Path(__file__).resolve().parent.parent
+    if not (root / ".git").exists():
+        return None, None
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                              timeout=5, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5, check=True).stdout.strip() != ""
+    except (OSError, subprocess.SubprocessError):
+        return None, None
+    return head or None, dirty
+
+
+def provenance(executor: dict | None = None, argv: list[str] | None = None) -> dict:
+    """Where a result comes from (results.json's ``"provenance"``, docs/contract.md §16): the package's
+    version and git commit (when run from a checkout; ``git_dirty``: tracked files changed since),
+    Python, the key libraries' versions, the machine (platform, CPU count) and how the runs were
+    executed, with the command line."""
+    import platform
+    from importlib import metadata
+    libs: dict[str, str | None] = {}
+    for name in PROVENANCE_LIBRARIES:
+        try:
+            libs[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            libs[name] = None
+    commit, dirty = _git_commit()
+    return {"package": "ics-safety", "version": package_version(), "git_commit": commit, "git_dirty": dirty,
+            "python": platform.python_version(), "implementation": platform.python_implementation(),
+            "platform": platform.platform(), "machine": platform.machine(), "cpu_count": os.cpu_count(),
+            "libraries": libs, "executor": executor or {},
+            "argv": list(sys.argv[1:] if argv is None else argv)}
 
 
 _WARM: set[tuple] = set()   # the kinds of crowd run this process has warmed up (CrowdSpec.run)
@@ -231,25 +292,60 @@ def _run_one(spec: RunSpec, config: "BenchmarkConfig | IndoorConfig", record_tra
     res = simulate(make_scheme(spec.scheme, config, spec.t_f), scenario, spec.t_f, spec.duration,
                    record=record_trajectory)
     rec = res.record()
+    rec.update({k: getattr(config, k) for k in AXIS_FIELDS})
     if record_trajectory:
         rec["trajectory"] = res.trajectory
+        rec["decision_times_ms"] = res.decision_times_ms
     return rec
 
 
-def _run_spec(spec, config, record_trajectory: bool) -> dict:
-    return spec.run(config, record_trajectory)
+class Interrupted(Exception):
+    """A sweep stopped by Ctrl-C (SIGINT): ``done`` of ``total`` runs are in ``out/runs`` (the finished
+    ones, none lost); the same command resumes it."""
+
+    def __init__(self, done: int, total: int, out: Path):
+        super().__init__(f"interrupted: {done} of {total} runs are finished and kept in {out / 'runs'}; "
+                         "run the same command again to resume")
+        self.done, self.total, self.out = done, total, out
+
+
+class _Sigint:
+    """The sweep's SIGINT handler: the first interrupt raises KeyboardInterrupt (at once, or after the
+    run file being written is complete); later ones are ignored while the sweep stops (bounded)."""
+
+    def __init__(self) -> None:
+        self.hit = False
+        self.saving = False
+
+    def __call__(self, signum, frame) -> None:
+        if self.hit:
+            return
+        self.hit = True
+        if not self.saving:
+            raise KeyboardInterrupt
 
 
 def run_grid(specs: list, config: "BenchmarkConfig | IndoorConfig | None", out: Path, workers: int = 2,
-             progress: bool | None = None, trajectory_of: str | Collection[str] | None = None) -> list[dict]:
-    """Run every spec (:class:`RunSpec` or :class:`CrowdSpec`) not already in ``out/runs``; return all
-    records in ``specs`` order.
+             progress: bool | str | None = None, trajectory_of: str | Collection[str] | None = None,
+             scheduler: str | None = None, verbose: bool = False, failures: list | None = None) -> list[dict]:
+    """Run every spec (:class:`RunSpec` or :class:`CrowdSpec`) not already in ``out/runs``, in this process,
+    ``workers`` processes or on the Dask cluster ``scheduler`` (:class:`benchmarks.executor.Execution`);
+    return the records of ``specs`` that exist, in ``specs`` order.
 
     Only the records of ``trajectory_of`` (a key, or a collection of keys) have a ``"trajectory"``;
-    one is recorded if its run file has none.
+    one is recorded if its run file has none. A run that raises does not stop the others: its
+    traceback goes to ``out/failed/<key>.txt`` and, with ``failures`` (a list), a
+    :class:`benchmarks.executor.Failure` is appended there; without it, the first failure is raised
+    as a ``RuntimeError`` once the other runs are done. The first Ctrl-C stops the sweep, keeping
+    every finished run, and raises :class:`Interrupted`. ``progress``: ``"bar"``, ``"lines"``,
+    ``False`` (none) or None (a bar on a terminal, plain lines otherwise).
     """
+    import signal
+    import threading
+    from .executor import Execution, Failure, Progress, kernels_cached
     runs = out / "runs"
     runs.mkdir(parents=True, exist_ok=True)
+    failed_dir = out / "failed"
     wanted = set() if trajectory_of is None else {trajectory_of} if isinstance(trajectory_of, str) \
         else set(trajectory_of)
 
@@ -260,41 +356,68 @@ def run_grid(specs: list, config: "BenchmarkConfig | IndoorConfig | None", out: 
         # the trajectory wanted may be of a run made earlier without one: run it again, recording
         return s.key in wanted and not json.loads(f.read_text()).get("trajectory")
 
-    todo = [s for s in dict.fromkeys(specs) if missing(s)]
-    show = sys.stderr.isatty() if progress is None else progress
-    t0 = time.perf_counter()
-    done = len(specs) - len(todo)
+    unique = list(dict.fromkeys(specs))
+    todo = [s for s in unique if missing(s)]
+    mode = ("bar" if sys.stderr.isatty() else "lines") if progress is None or progress is True else \
+        (progress or "off")
+    bar = Progress(len(unique), len(unique) - len(todo), mode=str(mode), verbose=verbose)
+    if todo and not kernels_cached():
+        bar.line("compiling kernels (first run only: they are cached for the next ones)")
+    fails: list = []
+    guard = _Sigint()
+    main = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, guard) if main else None
+    t_run = time.perf_counter()
 
-    def tick(name: str) -> None:
-        if show:
-            n = len(specs)
-            bar = "#" * int(30 * done / max(n, 1))
-            sys.stderr.write(f"\r[{bar:<30}] {done}/{n} runs  {time.perf_counter() - t0:6.1f}s  {name:<28}")
-            sys.stderr.flush()
+    def save(spec, outcome) -> None:
+        guard.saving = True
+        try:
+            if isinstance(outcome, Failure):
+                fails.append(outcome)
+                write_atomic(failed_dir / f"{spec.key}.txt", f"{outcome.error}\n\n{outcome.traceback}")
+            else:
+                write_atomic(runs / f"{spec.key}.json", json.dumps(outcome, sort_keys=True))
+                (failed_dir / f"{spec.key}.txt").unlink(missing_ok=True)
+        finally:
+            guard.saving = False
+        nonlocal t_run
+        now = time.perf_counter()
+        bar.advance(spec.key, outcome, now - t_run if ex.mode == "inline" else None)
+        t_run = now
+        if guard.hit:
+            raise KeyboardInterrupt
 
-    def save(spec: RunSpec, rec: dict) -> None:
-        write_atomic(runs / f"{spec.key}.json", json.dumps(rec, sort_keys=True))
-
-    tick("")
-    if workers <= 1 or len(todo) <= 1:
-        for s in todo:
-            save(s, _run_spec(s, config, s.key in wanted))
-            done += 1
-            tick(s.key)
-    else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futs = {pool.submit(_run_spec, s, config, s.key in wanted): s for s in todo}
-            for f in as_completed(futs):
-                s = futs[f]
-                save(s, f.result())
-                done += 1
-                tick(s.key)
-    if show:
-        sys.stderr.write("\n")
-    records = [json.loads((runs / f"{s.key}.json").read_text()) for s in specs]
-    for s, r in zip(specs, records):
-        if s.key not in wanted:
-            r.pop("trajectory", None)   # kept by runs plotted in earlier sweeps; not needed here
+    ex = Execution(todo, config, wanted, workers=workers, scheduler=scheduler)
+    try:
+        with ex:
+            try:
+                for spec, outcome in ex.outcomes():
+                    save(spec, outcome)
+            except KeyboardInterrupt:
+                guard.hit = True
+                for spec, outcome in ex.stop():      # finished while we stopped: kept too
+                    if not isinstance(outcome, Failure):
+                        write_atomic(runs / f"{spec.key}.json", json.dumps(outcome, sort_keys=True))
+                done = sum((runs / f"{s.key}.json").exists() for s in unique)
+                bar.close()
+                raise Interrupted(done, len(unique), out) from None
+    finally:
+        bar.close()
+        if main:
+            signal.signal(signal.SIGINT, old)
+    if fails and failures is None:
+        raise RuntimeError(f"run {fails[0].key} failed: {fails[0].error}\n{fails[0].traceback}")
+    if failures is not None:
+        failures.extend(fails)
+    records = []
+    for s in specs:
+        f = runs / f"{s.key}.json"
+        if f.exists():
+            r = json.loads(f.read_text())
+            if s.key not in wanted:
+                r.pop("trajectory", None)   # kept by runs plotted in earlier sweeps; not needed here
+                r.pop("decision_times_ms", None)
+            records.append(r)
     return records
 
 

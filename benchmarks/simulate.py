@@ -69,10 +69,13 @@ class RunResult:
     #: steps in which the scheme reported each :attr:`schemes.Decision.events` kind ("fallback",
     #: "relaxed", "clipped", "failed"); in the record only when the scheme reported any
     scheme_events: dict | None = None
+    #: each decision's time [ms], when recorded (not in :meth:`record`: the histogram's data)
+    decision_times_ms: list | None = None
 
     def record(self) -> dict:
         d = dict(self.__dict__)
         d.pop("trajectory")
+        d.pop("decision_times_ms")
         if not d.get("scheme_events"):
             d.pop("scheme_events")
         d["t_f"] = "inf" if math.isinf(self.t_f) else self.t_f
@@ -410,4 +413,4 @@ def simulate(scheme: Scheme, scenario: Scenario, t_f: float, duration: float | N
     ms = np.array(times) * 1e3
     return RunResult(scheme.name, t_f, scenario.seed, T, n_obs + n_wall, n_obs, n_wall, goal_i, round(dist, 6), steps,
                      no_adm, float(np.median(ms)), float(np.percentile(ms, 99)), violations, bug, traj, ctimes,
-                     dict(sorted(events.items())))
+                     dict(sorted(events.items())), [round(float(x), 4) for x in ms] if record else None)

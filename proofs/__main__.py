@@ -16,7 +16,7 @@ from pathlib import Path
 
 from safety.errors import InvalidInputError
 
-from .audit import CHAIN_ATOL, FileReport, Finding, _local, check_log, check_single
+from .audit import CHAIN_ATOL, FileReport, Finding, parse_scheduler, check_log, check_single
 
 MAX_JOBS = 256
 
@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--jobs and --scheduler: choose one")
     if a.scheduler is not None:
         try:
-            _local(a.scheduler)
+            parse_scheduler(a.scheduler)
         except InvalidInputError as e:
             p.error(str(e))
     for f in [*a.files, *(x for x in (a.world, a.robot) if x is not None)]:

@@ -24,8 +24,11 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import math
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -338,7 +341,7 @@ def check_log(path: str | Path, *, jobs: int = 1, scheduler: str | None = None, 
     return rep
 
 
-def _local(scheduler: str) -> int | None:
+def parse_scheduler(scheduler: str) -> int | None:
     """Workers of a ``"local"`` / ``"local:N"`` scheduler (N >= 1), or None for an address."""
     m = re.fullmatch(r"local(?::(\d+))?", scheduler)
     if m is None:
@@ -349,18 +352,32 @@ def _local(scheduler: str) -> int | None:
     return n
 
 
-def _on_dask(chunks: list, maps: dict, robot_rec: dict, notion: str, scheduler: str) -> list:
-    """The chunks checked on a Dask cluster (an address such as ``tcp://HOST:PORT``, or ``local[:N]``
-    for a LocalCluster of N worker processes); the results in the chunks' order. The workers must
-    run this very version of the package (their verdicts are the report's): checked first."""
+@contextmanager
+def dask_client(scheduler: str) -> Iterator:
+    """A Dask client for ``scheduler``: an address such as ``tcp://HOST:PORT``, or ``local[:N]`` for a
+    LocalCluster of N single-threaded worker processes (started here, closed on exit). The workers
+    must run this very version of the package (their results are the caller's): checked first. An
+    unreachable scheduler, a bad ``local:N`` or other versions are an :class:`InvalidInputError`.
+    Shared by ``python -m proofs check`` and the benchmark's sweeps (docs/contract.md §8, §16)."""
     try:
         from distributed import Client, LocalCluster
     except ImportError:                      # pragma: no cover - the dask extra
         raise InvalidInputError("scheduler", scheduler, "Dask installed (pip install 'ics-safety[dask]')") from None
-    n = _local(scheduler)
+    n = parse_scheduler(scheduler)
     cluster = None
     if n is not None:
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+        # the worker processes start with SIGINT ignored (inherited, and then Python installs no handler of
+        # its own): a Ctrl-C at the terminal reaches the whole process group, and only this process decides
+        import signal
+        import threading
+        main = threading.current_thread() is threading.main_thread()
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        try:
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                                   silence_logs=logging.ERROR)
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, old)
     try:
         try:
             client = Client(cluster if cluster is not None else scheduler, timeout=10)
@@ -372,16 +389,22 @@ def _on_dask(chunks: list, maps: dict, robot_rec: dict, notion: str, scheduler: 
             if theirs != {mine}:
                 raise InvalidInputError("scheduler", scheduler, f"workers running ics-safety {mine} (they run "
                                         f"{', '.join(sorted(theirs)) or 'nothing'})")
-            shared = client.scatter([maps, robot_rec, notion], broadcast=True)
-            data = client.scatter(chunks)              # the raw lines go to the workers as data, not in the graph
-            futs = client.map(_check_chunk, data, maps=shared[0], robot_rec=shared[1], notion=shared[2], pure=False)
-            out: list = []
-            for part in client.gather(futs):
-                out.extend(part)
-            return out
+            yield client
     finally:
         if cluster is not None:
             cluster.close()
+
+
+def _on_dask(chunks: list, maps: dict, robot_rec: dict, notion: str, scheduler: str) -> list:
+    """The chunks checked on a Dask cluster (:func:`dask_client`); the results in the chunks' order."""
+    with dask_client(scheduler) as client:
+        shared = client.scatter([maps, robot_rec, notion], broadcast=True)
+        data = client.scatter(chunks)              # the raw lines go to the workers as data, not in the graph
+        futs = client.map(_check_chunk, data, maps=shared[0], robot_rec=shared[1], notion=shared[2], pure=False)
+        out: list = []
+        for part in client.gather(futs):
+            out.extend(part)
+        return out
 
 
 def _version() -> str:

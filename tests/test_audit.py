@@ -340,7 +340,7 @@ def test_chain_tolerance_and_usage_errors(log, tmp_path, capsys):
     """A robot logging measured states sets --chain-tolerance (or --no-chain); schedulers: 'local',
     'local:N' start a cluster, anything else is an address ('localhost:8786' is one); a non-log file is
     a rejection, and the files after it are still checked; an unwritable --json is a usage error."""
-    from proofs.audit import _local
+    from proofs.audit import parse_scheduler
     lines = _lines(log)
     rec = json.loads(lines[L - 1])
     rec_cert = rec["certificate"]
@@ -357,8 +357,8 @@ def test_chain_tolerance_and_usage_errors(log, tmp_path, capsys):
     assert check_log(bad, chain_tolerance=0.1).ok          # the model's error allowed: 10 cm, 10 cm/s
     assert main(["check", str(bad), "--no-chain"]) == 0
     assert main(["check", str(bad), "--chain-tolerance", "0.1"]) == 0
-    assert _local("local") == 2 and _local("local:3") == 3 and _local("localhost:8786") is None
-    assert _local("tcp://10.0.0.1:8786") is None
+    assert parse_scheduler("local") == 2 and parse_scheduler("local:3") == 3 and parse_scheduler("localhost:8786") is None
+    assert parse_scheduler("tcp://10.0.0.1:8786") is None
     for bad_s in ("local:0", "local:99999"):
         with pytest.raises(SystemExit) as e:
             main(["check", str(log), "--scheduler", bad_s])

@@ -172,12 +172,69 @@ def test_report_layout_and_statistics():
              "no_admissible_steps": 0, "decision_ms_median": 1.0, "decision_ms_p99": 2.0}
             for s, c0 in (("TVDW", 5), ("ICS-AVOID", 0)) for t in (1.0, 3.0) for i, c in enumerate([c0, c0 + 1, c0 + 2])]
     text = table_i(recs)
-    assert "| TVDW | 1 | 5 (5) | 5 (6) |" in text and "**6.0** ± 2.5 (9.2)" in text
+    # rows labelled by seed (0, 1, 2 as in the JSON), the paper's run i beside our i-th seed
+    assert "| TVDW | 0 | 5 (5) | 5 (6) |" in text and "|  | 1 | 6 (12) | 6 (4) |" in text
+    assert "**6.0** [3.5, 9.5] (9.2)" in text
     m, h = mean_ci([1.0, 2.0, 3.0])
     assert m == 2.0 and h == pytest.approx(4.302652729911275 / math.sqrt(3))
     f = findings(recs)
     assert "fewest collisions at every t_F: yes" in f and "TVDW has the most collisions at every t_F: yes" in f
+    assert "TVDW 6.0 (+5.0 [+5.0, +5.0]: not separated with 3 runs)" in f      # 3 equal differences: sign test
     assert PAPER["ICS-AVOID"][3.0] == [0, 0, 0, 0, 0]
+    assert "(" not in table_i(recs, paper_numbers=False).split("\n\n")[0].replace("(s)", "")
+
+
+def test_intervals_never_go_below_zero_and_one_run_has_none():
+    from scipy.stats import chi2, t
+    from benchmarks.report import fmt_interval, interval
+    # n = 1: no interval at all
+    assert interval([3]) == (3.0, None, None) and fmt_interval([3]) == "3.0"
+    # all zeros: not [0, 0] but the exact Poisson upper bound, chi2(0.975; 2) / 2n
+    m, lo, hi = interval([0] * 5)
+    assert (m, lo) == (0.0, 0.0) and hi == pytest.approx(chi2.ppf(0.975, 2) / 10) and hi == pytest.approx(0.7378, abs=1e-4)
+    # one large outlier: Student t would go below zero; truncated at 0, and never narrower than Poisson
+    vals = [0, 0, 0, 0, 7]
+    m, lo, hi = interval(vals)
+    st = t.ppf(0.975, 4) * float(np.std(vals, ddof=1)) / math.sqrt(5)
+    assert m - st < 0 and lo == 0.0 and hi == pytest.approx(max(m + st, chi2.ppf(0.975, 16) / 10))
+    # counts with no spread: the Poisson width, not zero width
+    m, lo, hi = interval([4, 4, 4])
+    assert lo == pytest.approx(chi2.ppf(0.025, 24) / 6) and hi == pytest.approx(chi2.ppf(0.975, 26) / 6) and lo < 4 < hi
+    # a non-count quantity: Student t, truncated at 0
+    m, lo, hi = interval([0.1, 0.2, 0.1], count=False)
+    assert lo == 0.0 and hi == pytest.approx(m + t.ppf(0.975, 2) * np.std([0.1, 0.2, 0.1], ddof=1) / math.sqrt(3))
+    for vals in ([0, 1], [2, 0, 0], [0, 0, 0, 0, 0, 0, 0, 30], [1]):
+        _, lo, _ = interval(vals)
+        assert lo is None or lo >= 0.0
+
+
+def _rec(scheme, t, seed, c):
+    return {"scheme": scheme, "t_f": t, "seed": seed, "collisions": c, "goals_reached": 1, "distance": 1.0,
+            "no_admissible_steps": 0, "decision_ms_median": 1.0, "decision_ms_p99": 2.0}
+
+
+def test_findings_respect_ties_pairing_and_the_number_of_runs():
+    from benchmarks.report import paired
+    # ties: the same mean is a tie, not a win
+    tie = [_rec("NLVO", 5.0, i, 0) for i in range(5)] + [_rec("ICS-AVOID", 5.0, i, 0) for i in range(5)]
+    f = findings(tie)
+    assert "NLVO and ICS-AVOID tied at 0.0 per run" in f and "ICS-AVOID 0.0 (+0.0 [+0.0, +0.0]: the same)" in f
+    # one run separates nothing
+    one = [_rec("TVDW", 1.0, 0, 9), _rec("ICS-AVOID", 1.0, 0, 0)]
+    assert "not separated with 1 run" in findings(one) and "tied with 1 run" not in findings(one)
+    # paired by seed: the same shift on every world is separated although the means' intervals overlap
+    a = [_rec("A", 1.0, i, c) for i, c in enumerate([0, 10, 20, 30, 40, 50])]
+    b = [_rec("B", 1.0, i, c + 1) for i, c in enumerate([0, 10, 20, 30, 40, 50])]
+    n, m, lo, hi, sep = paired(a, b)
+    assert (n, m, sep) == (6, 1.0, True)                        # sign test: 6 of 6, p = 0.031
+    assert not paired(a[:5], b[:5])[4]                          # 5 of 5: p = 0.0625, not separated
+    # unpaired seeds are left out of the comparison
+    assert paired(a, [_rec("B", 1.0, 99, 3)])[0] == 0
+    noisy = [_rec("B", 1.0, i, c + d) for i, (c, d) in enumerate(zip([0, 10, 20, 30, 40, 50], [3, -1, 2, 0, 4, -2]))]
+    n, m, lo, hi, sep = paired(a, noisy)
+    assert lo < 0 < hi and not sep
+    text = findings(a + noisy)
+    assert "not separated with 6 runs" in text
 
 
 def test_cli_validates_and_runs(tmp_path, capsys):

@@ -114,8 +114,8 @@ def test_every_plot_is_made_again_from_the_current_runs(tmp_path, monkeypatch):
     assert main(tiny(out, tf=("1",))) == 0
     assert drawn == {"trajectory": [3.0, 1.0], "ics_slice": [3.0, 1.0]}
     assert (out / "trajectory.png").read_bytes() != first
-    for name in plots.PLOT_FILES:
-        assert (out / name).is_file()
+    for name in ("workspace.png", "ics_slice.png", "trajectory.png", "decision_times.png", "collisions_vs_tf.png"):
+        assert (out / name).is_file()     # (trajectories.png needs two schemes, animation.gif --animate: test_sweeps)
     # plots that are not made are not left behind describing earlier results
     assert main(tiny(out, "--no-plots")) == 0
     assert not [name for name in plots.PLOT_FILES if (out / name).exists()]

@@ -199,13 +199,14 @@ def test_a_missing_file_from_the_shell_exits_2_without_traceback(tmp_path):
 
 def test_a_second_invocation_resumes_and_refuses_other_settings(tmp_path, monkeypatch, capsys):
     ran: list[str] = []
-    real = runner._run_spec
+    from benchmarks import executor
+    real = executor.run_safely
 
     def counting(spec, config, record_trajectory):
         ran.append(spec.key)
         return real(spec, config, record_trajectory)
 
-    monkeypatch.setattr(runner, "_run_spec", counting)
+    monkeypatch.setattr(executor, "run_safely", counting)
     out = tmp_path / "r"
     args = crowd_args(out, "--data", str(C.scene_path("zara02")), "--schemes", "ICS-AVOID", "BASELINE",
                       "--notion", "passive", "--no-plots")
@@ -269,7 +270,7 @@ def test_the_report_from_records():
                 "scenes": [{"scene": "a", "file": "a.txt", "people": 3, "start": 0.0, "end": 12.0, "sha256": "0" * 64,
                             "shipped": False}]}
     text = crowd_report(recs, settings)
-    assert "| ICS-AVOID passive | 0 | 2 | 0.0 ± 0.0 | 2.0 ± 12.7 | 0.0 | 0 | 0.0 | 5.0 | -0.10 | 1.00 | 2.00 |" in text
+    assert "| ICS-AVOID passive | 0 | 2 | 0.0 [0.0, 1.8] | 2.0 [0.0, 14.7] | 0.0 | 0 | 0.0 | 5.0 | -0.10 | 1.00 | 2.00 |" in text
     assert "| BASELINE | 0 | 1 | 7.0 | 0.0 | 0.0 | 0 | 0.0 | 0.0 | - | 1.00 | 2.00 |" in text
     assert "7.0 collisions per run (7.0 active, 0.0 passive)" in text
     assert "ICS-AVOID passive 0 while moving (4 at rest), BASELINE 0." in text

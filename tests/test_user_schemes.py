@@ -77,9 +77,10 @@ def test_bad_specs_are_one_line_errors(usermod, tmp_path, capsys):
     for bad, why in ((f"{usermod}:missing", "callable 'missing'"), ("no_such_module_xyz:make", "importable module"),
                      ("not a spec", "invalid choice"), (f"{usermod}:raises", None)):
         args = ["--schemes", bad, "--runs", "1", "--duration", "1", "--tf", "1", "--out", str(tmp_path / "x")]
-        if why is None:      # imports, but the factory fails when the run builds it
-            with pytest.raises(S.InvalidInputError, match="no robot of that kind"):
-                main(args + ["--workers", "1", "--no-plots"])
+        if why is None:      # imports, but the factory fails when the run builds it: a failed run, reported
+            assert main(args + ["--workers", "1", "--no-plots"]) == 1
+            err = capsys.readouterr().err
+            assert "no robot of that kind" in err and "1 run(s) failed" in err
             continue
         with pytest.raises(SystemExit) as e:
             main(args)
