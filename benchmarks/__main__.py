@@ -82,6 +82,14 @@ this invocation's runs; plots that are not made (--no-plots, no matplotlib) are 
 than left describing earlier results. Plots need matplotlib: pip install 'ics-safety[plots]'.
 """
 EPILOG += "\n" + textwrap.fill(
+    "Sweeps (docs/contract.md §16): the grid is schemes x --tf x seeds x --robot x --obstacles x --speed pairs (each "
+    "record carries robot_model, obstacles, speed_min, speed_max). --scheduler tcp://HOST:PORT runs it on a Dask "
+    "cluster (its workers need this package, the same version, and any module:factory scheme importable), "
+    "--scheduler local[:N] on a LocalCluster of N processes; the records are those of a local run. A run that "
+    "raises is reported with its traceback (OUT/failed/, results.json 'failed', exit status 1) and the others "
+    "finish. Ctrl-C: the finished runs are kept, exit status 130, the same command resumes. Progress goes to "
+    "stderr: a bar on a terminal, a line every 10 s otherwise, -v a line per run.", 96) + "\n"
+EPILOG += "\n" + textwrap.fill(
     "--scenario indoor (docs/contract.md §14): the office map benchmarks/data/indoor/office.yaml (30 m x 20 m, a ROS "
     "map read with safety.load_ros_map), 10 people (0.3 m disks, 0.5 to 1.5 m/s) walking between its rooms on closed "
     "routes, the robot PointMass(0.3 m, a_max 2 m/s^2, v_max 1.5 m/s, dt 0.1 s) following routes between random goals "
