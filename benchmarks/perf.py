@@ -295,6 +295,110 @@ def crowd_figures(scene: str, steps: int, growth: float = 0.5, start: float = 20
     return out
 
 
+#: what the first call in a fresh environment runs (a child process, numba's cache empty)
+FIRST_CALL = """
+import time
+t0 = time.perf_counter()
+import numpy as np
+import safety as S
+from schemes import ICSAvoid
+t1 = time.perf_counter()
+robot = S.PointMass(0.5, 3.0, 0.1, 5.0)
+world = S.WorldModel([S.LinearPrediction([20.0, 20.0], [-1.0, 0.5], 1.0)], S.Workspace(0, 0, 100, 100))
+S.ICSChecker(robot).check([10.0, 10.0, 1.0, 0.0], world)
+t2 = time.perf_counter()
+ICSAvoid(robot).decide([10.0, 10.0, 1.0, 0.0], [50.0, 50.0], world)
+t3 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2)
+"""
+
+
+def first_call_figures() -> dict:
+    """The first ICS check and the first ICS-AVOID decision of a fresh process whose numba cache is
+    empty (``NUMBA_CACHE_DIR`` a new folder: every kernel compiled), and of one with the cache warm:
+    seconds for the imports, the first check, the first decision, and the process's wall time."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        for label in ("empty_cache", "warm_cache"):
+            env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+            t = time.perf_counter()
+            p = subprocess.run([sys.executable, "-c", FIRST_CALL], env=env, capture_output=True, text=True, check=True)
+            wall = time.perf_counter() - t
+            imp, check, decide = map(float, p.stdout.split())
+            out[label] = {"imports_s": imp, "first_check_s": check, "first_decide_s": decide, "process_s": wall}
+    return out
+
+
+def goals_figures(seed: int, steps: int, inf_obstacles: int = 200, inf_steps: int = 300) -> dict:
+    """The speed goals of docs/contract.md §17, measured: ICS-AVOID against ORCA on the same states
+    of a paper-preset run (t_F = 5 s), interleaved (the two alternate which goes first), each with a
+    fresh model; where ICS-AVOID's time goes (preparing the fresh model for the compiled engine, the
+    compiled scan, the rest); its decisions at full knowledge among ``inf_obstacles`` obstacles;
+    ``check_many`` throughput on the run's states and on states near obstacles."""
+    cfg = BenchmarkConfig()
+    sc, samples = _run_states(cfg, seed, 5.0, steps)
+    robot = cfg.robot()
+    ics, orca = make_scheme("ICS-AVOID", cfg, 5.0), make_scheme("ORCA", cfg, 5.0)
+    from safety import _kernel
+    chk = ics.checker
+    parts: dict[str, list[float]] = {"prepare": [], "scan": []}
+    real_cw, real_fa = chk._compiled_world, _kernel.first_admissible
+
+    def cw(*a, **k):
+        t = time.perf_counter()
+        r = real_cw(*a, **k)
+        parts["prepare"].append(time.perf_counter() - t)
+        return r
+
+    def fa(*a, **k):
+        t = time.perf_counter()
+        r = real_fa(*a, **k)
+        parts["scan"].append(time.perf_counter() - t)
+        return r
+    ti: list[float] = []
+    to: list[float] = []
+    chk._compiled_world = cw                                    # type: ignore[method-assign]
+    _kernel.first_admissible = fa                               # type: ignore[assignment]
+    try:
+        for n, (st, goal, k) in enumerate(samples):
+            for name in (("ORCA", "ICS") if n % 2 else ("ICS", "ORCA")):
+                model = world_model(sc.truth(k * robot.dt), 5.0)
+                t0 = time.perf_counter()
+                (ics if name == "ICS" else orca).decide(st, goal, model)
+                (ti if name == "ICS" else to).append(time.perf_counter() - t0)
+    finally:
+        del chk._compiled_world
+        _kernel.first_admissible = real_fa
+    mi, mo = 1e3 * np.array(ti), 1e3 * np.array(to)
+    res: dict = {"ics_vs_orca": {"states": len(samples), "ics_ms_median": float(np.median(mi)),
+                                 "ics_ms_p99": float(np.percentile(mi, 99)), "orca_ms_median": float(np.median(mo)),
+                                 "orca_ms_p99": float(np.percentile(mo, 99)),
+                                 "ratio_median": float(np.median(mi) / np.median(mo)),
+                                 "prepare_ms_median": 1e3 * float(np.median(parts["prepare"])),
+                                 "scan_ms_median": 1e3 * float(np.median(parts["scan"]))}}
+    big = BenchmarkConfig(obstacles=inf_obstacles)
+    res[f"inf_{inf_obstacles}"] = decision_figures(big, seed, float("inf"), inf_steps, ("ICS-AVOID",))["ICS-AVOID"]
+    checker = S.ICSChecker(robot)
+    w = world_model(sc.truth(30.0), 5.0)
+    run_states = np.array([s for s, _, _ in samples])
+    near = np.array(_states_near(w, 2000, np.random.default_rng(seed + 1), float(robot.v_max or 5.0)))
+    thr = {}
+    for label, X in (("run_states", run_states), ("near_obstacles", near)):
+        checker.check_many(X[:4], w)
+        rates = []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            checker.check_many(X, w)
+            rates.append(len(X) / (time.perf_counter() - t0))
+        thr[label] = {"states": len(X), "states_per_s": float(np.median(rates))}
+    res["check_many"] = thr
+    return res
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m benchmarks.perf", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -311,6 +415,11 @@ def main(argv=None) -> int:
                    help="states of an ICS-AVOID run on the indoor office map (0: skip)")
     p.add_argument("--scaling-steps", type=int, default=150,
                    help="decisions per point of the obstacle-count and t_F sweeps (0: skip them)")
+    p.add_argument("--goals-steps", type=int, default=1200,
+                   help="states of the speed goals (ICS-AVOID against ORCA, interleaved; 0: skip them and the "
+                        "first-call and check_many figures)")
+    p.add_argument("--no-first-call", action="store_true",
+                   help="skip the first call with an empty numba cache (a child process compiles every kernel)")
     a = p.parse_args(argv)
     cfg = BenchmarkConfig()
     rng = np.random.default_rng(a.seed)
@@ -337,6 +446,10 @@ def main(argv=None) -> int:
         res["indoor"] = indoor_figures(a.seed, a.indoor_steps)
     if a.crowd_steps > 0:
         res["crowd_students03"] = crowd_figures("students03", a.crowd_steps)
+    if a.goals_steps > 0:
+        res["goals"] = goals_figures(a.seed, a.goals_steps, inf_steps=max(a.goals_steps // 4, 20))
+        if not a.no_first_call:
+            res["first_call"] = first_call_figures()
     print("| ICS check | fast median (us) | fast p99 (us) | numpy engine median (us) | reference median (us) "
           "| fast / reference | verdicts agree | ICS_E share |")
     print("|---|---|---|---|---|---|---|---|")
@@ -400,6 +513,26 @@ def main(argv=None) -> int:
         for k, r in res["crowd_students03"].items():
             print(f"| {k} | {r['ms_median']:.2f} | {r['ms_p99']:.2f} | {r['people_median']:.0f} | "
                   f"{r['no_admissible']}/{r['steps']} |")
+    if "goals" in res:
+        g = res["goals"]["ics_vs_orca"]
+        print()
+        print(f"| speed goals (docs/contract.md §17) | median | p99 |")
+        print("|---|---|---|")
+        print(f"| ICS-AVOID decision, t_F = 5 s, {g['states']} states, interleaved with ORCA (ms) | "
+              f"{g['ics_ms_median']:.3f} | {g['ics_ms_p99']:.2f} |")
+        print(f"| ORCA (pyrvo) decision, the same states (ms) | {g['orca_ms_median']:.3f} | {g['orca_ms_p99']:.2f} |")
+        print(f"| ICS-AVOID / ORCA, medians | {g['ratio_median']:.2f}x | |")
+        print(f"| of ICS-AVOID's decision: preparing the fresh model (ms) | {g['prepare_ms_median']:.3f} | |")
+        print(f"| of ICS-AVOID's decision: the compiled scan (ms) | {g['scan_ms_median']:.3f} | |")
+        k = [x for x in res["goals"] if x.startswith("inf_")][0]
+        r = res["goals"][k]
+        print(f"| ICS-AVOID decision, t_F = inf, {k[4:]} obstacles (ms) | {r['ms_median']:.2f} | {r['ms_p99']:.2f} |")
+        for label, r in res["goals"]["check_many"].items():
+            print(f"| check_many, {label} ({r['states']} states): states per second | {r['states_per_s']:.0f} | |")
+        for label, r in res.get("first_call", {}).items():
+            print(f"| first call, {label.replace('_', ' ')}: imports + first check + first decision (s) | "
+                  f"{r['imports_s']:.2f} + {r['first_check_s']:.2f} + {r['first_decide_s']:.2f} | process "
+                  f"{r['process_s']:.2f} s |")
     write_atomic(a.out / "perf.json", json.dumps(res, indent=1))
     print(f"\nwritten: {a.out / 'perf.json'}")
     return 0

@@ -669,6 +669,22 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
 
 
 @njit(cache=True, fastmath=False)
+def check_batch(states, Gs, a, dt, vmax, rad, m, margin, units, order, B, g0, t0, w, R, rho, Rr, has_ws, ws, st,
+                ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b,
+                mem, out_idx, out_clr, out_n):
+    """:func:`check_kernel` for every row of ``states`` ``(C, 4)`` in one call (``Gs[c]``: the samples
+    that bound row c's maneuvers), in order, sharing ``mem``: ``out_idx[c]``, ``out_clr[c]``,
+    ``out_n[c]`` as check_kernel returns them (index -2: the grid is too short for that row)."""
+    for c in range(states.shape[0]):
+        idx, clr, n, late = check_kernel(states[c], a, dt, vmax, rad, m, margin, units, order, B, g0, Gs[c], t0, w,
+                                         R, rho, Rr, has_ws, ws, st, ray_t, ray_o, ray_v, ray_dir, seg_first,
+                                         seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, mem, False)
+        out_idx[c] = idx
+        out_clr[c] = clr
+        out_n[c] = n
+
+
+@njit(cache=True, fastmath=False)
 def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, rad, m, margin, units, order, B,
                      G, w, w1, R, rho, Rr, has_ws, ws, st, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
                      seg_ta, seg_tb, seg_a, seg_b):

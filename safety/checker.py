@@ -333,16 +333,17 @@ class ICSChecker:
         _check_world(world)
         batch = V.integer("batch", batch, minimum=1, maximum=1 << 20)
         at_period = V.integer("at_period", at_period, minimum=0, maximum=self._max_at)
-        for c in range(states.shape[0]):
-            self._in_range(self.robot.state(states[c], f"states[{c}]"))
+        if not self._all_in_range(states):
+            for c in range(states.shape[0]):     # the first bad row raises, named
+                self._in_range(self.robot.state(states[c], f"states[{c}]"))
         self._needs_rest(world)
         C = states.shape[0]
         if self.body:
             return [self._check_body(st, world, None, at_period) for st in states]
-        if self.compiled:   # one state at a time, with early exit, is faster compiled
-            out = [self._check_compiled(st, world, None, at=at_period) for st in states]
-            if all(v is not None for v in out):
-                return out  # type: ignore[return-value]
+        if self.compiled:   # one compiled call for the batch, each state with early exit
+            got = self._check_batch_compiled(states, world, at_period)
+            if got is not None:
+                return got
         fam = self.maneuvers
         ids = np.array(fam.maneuvers, dtype=int)
         K = ids.shape[0]
@@ -367,6 +368,67 @@ class ICSChecker:
                 out.append(Verdict(False, (int(ids[surv[j] % K, 0]), int(ids[surv[j] % K, 1])), float(clr[j]), K))
             else:
                 out.append(Verdict(True, None, float("-inf"), K))
+        return out
+
+    def _all_in_range(self, states: np.ndarray) -> bool:
+        """Whether every row of ``states`` (finite, shape (C, 4)) passes ``robot.state`` and
+        :meth:`_in_range` (vectorised; the same tests - a row that fails is then named by the
+        per-row loop)."""
+        robot, fam = self.robot, self.maneuvers
+        x, y, vx, vy = states.T
+        if not (np.all(np.abs(x) <= LIM.MAX_COORDINATE) and np.all(np.abs(y) <= LIM.MAX_COORDINATE)):
+            return False
+        speed = np.hypot(vx, vy)
+        if not np.all(speed <= LIM.MAX_SPEED):
+            return False
+        if self.body:
+            return False        # the heading models: the per-row tests
+        top = speed + fam.swerve_steps * robot.a_max * robot.dt
+        if robot.v_max is None and not np.all(top <= LIM.MAX_SPEED):
+            return False
+        P = self._periods_many(speed)
+        return bool(np.all(P <= LIM.MAX_PERIODS) and np.all(P * robot.dt <= LIM.MAX_HORIZON))
+
+    def _periods_many(self, speed: np.ndarray) -> np.ndarray:
+        """:meth:`_periods` of the point mass for many speeds (the same arithmetic, elementwise)."""
+        fam, a, dt = self.maneuvers, self.robot.a_max, self.robot.dt
+        return fam.swerve_steps + np.ceil((speed + a * dt * fam.swerve_steps) / (a * dt)).astype(np.int64) + 2
+
+    def _check_batch_compiled(self, states: np.ndarray, world: WorldModel, at: int) -> list[Verdict] | None:
+        """:meth:`_check_compiled` (no hint) for every row of ``states`` in one compiled call
+        (:func:`safety._kernel.check_batch`): the same verdicts; None when the world cannot be packed.
+        A row whose grid turned out too short is checked alone."""
+        if states.shape[0] == 0:
+            return []
+        fam, robot = self.maneuvers, self.robot
+        order = self._order(None)
+        periods = self._periods_many(np.hypot(states[:, 2], states[:, 3]))
+        cw = self._compiled_world(world, int(periods.max()) + at, at)
+        if cw is None:
+            return None
+        B, w, R, rho, Rr, has_ws, wsa, sti, trace = cw
+        m = self.substeps
+        vmax = -1.0 if robot.v_max is None else robot.v_max
+        C = states.shape[0]
+        idx = np.empty(C, np.int64)
+        clr = np.empty(C)
+        n = np.empty(C, np.int64)
+        _kernel.check_batch(np.ascontiguousarray(states, float), periods * m + 1, robot.a_max, robot.dt, vmax,  # type: ignore[call-arg]
+                            robot.radius, m, self.margin, fam._units, order, B, at * m, at * robot.dt, w, R, rho,  # type: ignore[attr-defined]
+                            Rr, has_ws, wsa, sti, *trace, self._mem, idx, clr, n)
+        out: list[Verdict] = []
+        for c in range(C):
+            i = int(idx[c])
+            if i == -2:     # pragma: no cover - the period bound is generous
+                v = self._check_compiled(states[c], world, None, at=at)
+                if v is None:
+                    return None
+                out.append(v)
+            elif i < 0:
+                out.append(Verdict(True, None, float("-inf"), int(n[c])))
+            else:
+                j, k = int(order[i, 0]), int(order[i, 1])
+                out.append(Verdict(False, (0, 0) if k == 0 else (j, k), float(clr[c]), int(n[c])))
         return out
 
     def _compiled_world(self, world: WorldModel, periods: int, at: int = 0) -> tuple | None:

@@ -129,6 +129,40 @@ def test_batched_checks_equal_the_reference(robot, world, data):
             assert ref.maneuver_clearance(s, v.witness, world) > ref.margin
 
 
+@settings(max_examples=150)
+@given(sst.robots(), sst.worlds(max_obstacles=5, max_speed=8.0), st.data())
+def test_the_compiled_batch_equals_one_check_per_state(robot, world, data):
+    """check_many's one compiled call for the batch gives, row by row, exactly what check gives
+    (verdict, witness, clearance, maneuvers evaluated), at any model period, and the reference's
+    verdicts."""
+    fam = S.BrakingManeuvers(data.draw(st.integers(1, 12)), data.draw(st.integers(0, 5)))
+    states = np.array([data.draw(sst.states(robot, world)) for _ in range(data.draw(st.integers(1, 8)))])
+    at = data.draw(st.integers(0, 3))
+    batch = S.ICSChecker(robot, fam).check_many(states, world, at_period=at)
+    one = S.ICSChecker(robot, fam)
+    ref = ReferenceChecker(robot, fam)
+    assert len(batch) == len(states)
+    for s, v in zip(states, batch):
+        w = one.check(s, world, at_period=at)
+        assert (v.is_ics, v.witness, v.clearance, v.evaluated) == (w.is_ics, w.witness, w.clearance, w.evaluated)
+        if at == 0:
+            assert v.is_ics == ref.check(s, world).is_ics
+
+
+def test_the_batch_names_the_first_row_out_of_range():
+    import pytest
+    robot = S.PointMass(0.5, 3.0, 0.1, 5.0)
+    world = S.WorldModel([S.LinearPrediction([10.0, 0.0], [0.0, 1.0], 1.0)])
+    states = np.zeros((4, 4))
+    states[2, 0] = 2e4                                  # beyond MAX_COORDINATE
+    with pytest.raises(S.InvalidInputError, match=r"states\[2\]"):
+        S.ICSChecker(robot).check_many(states, world)
+    fast = S.PointMass(0.5, 3.0, 0.1, None)             # uncapped: the swerves' top speed is checked
+    st_fast = np.array([[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 99.99, 0.0]])
+    with pytest.raises(S.InvalidInputError, match=r"swerves stay below"):
+        S.ICSChecker(fast).check_many(st_fast, world)
+
+
 @settings(max_examples=80)
 @given(sst.robots(), sst.worlds(max_obstacles=4, max_speed=8.0), st.data())
 def test_latest_failure_times_agree_between_engines(robot, world, data):

@@ -153,8 +153,10 @@ def test_the_performance_script_runs_and_writes_every_figure(tmp_path, capsys):
     included, runs and lands in perf.json (the figures themselves are measured, never asserted)."""
     from benchmarks import perf
     assert perf.main(["--states", "20", "--reference-states", "3", "--steps", "10", "--scaling-steps", "0",
-                      "--crowd-steps", "0", "--map-states", "3", "--indoor-steps", "10", "--out", str(tmp_path)]) == 0
+                      "--crowd-steps", "0", "--map-states", "3", "--indoor-steps", "10", "--goals-steps", "8",
+                      "--no-first-call", "--out", str(tmp_path)]) == 0
     res = json.loads((tmp_path / "perf.json").read_text())
+    assert res["goals"]["ics_vs_orca"]["states"] == 8 and res["goals"]["check_many"]["run_states"]["states_per_s"] > 0
     assert res["map_4000"]["map"]["verdicts_agree"] == 3
     assert {"check", "check_vectorised", "TVDW", "NLVO", "ICS-AVOID"} <= set(res["indoor"])
     assert "indoor office" in capsys.readouterr().out
