@@ -243,7 +243,7 @@ def _validate(p: argparse.ArgumentParser, a: argparse.Namespace) -> argparse.Nam
     if a.speed is not None:
         if len(a.speed) % 2:
             p.error("argument --speed: expected pairs LO HI (an even number of values)")
-        pairs = [(a.speed[i], a.speed[i + 1]) for i in range(0, len(a.speed), 2)]
+        pairs = [(a.speed[i] + 0.0, a.speed[i + 1] + 0.0) for i in range(0, len(a.speed), 2)]   # -0 is 0
         bad = [f"{lo:g} {hi:g}" for lo, hi in pairs if lo > hi]
         if bad:
             p.error(f"argument --speed: each pair is LO HI with LO <= HI, got {', '.join(bad)}")

@@ -19,7 +19,7 @@ import os
 import sys
 import time
 import traceback
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from contextlib import ExitStack
 from dataclasses import dataclass
@@ -91,39 +91,71 @@ class Execution:
         return "inline" if self.workers <= 1 or len(self.todo) <= 1 else "pool"
 
     def __enter__(self) -> "Execution":
-        if self.mode == "pool":
-            self._pool = ProcessPoolExecutor(max_workers=min(self.workers, len(self.todo)), initializer=_quiet_worker)
-            self._pending = {self._pool.submit(run_safely, s, self.config, s.key in self.wanted): s for s in self.todo}
-        elif self.mode == "dask":
-            from proofs.audit import dask_client
-            client = self._stack.enter_context(dask_client(self.scheduler))  # type: ignore[arg-type]
-            self._client = client
-            config = client.scatter(self.config, broadcast=True) if self.config is not None else None
-            self._pending = {client.submit(run_safely, s, config, s.key in self.wanted, pure=False,
-                                           key=f"run-{s.key}-{os.getpid()}-{time.monotonic_ns()}"): s
-                             for s in self.todo}
         return self
 
-    def __exit__(self, *exc) -> None:
+    def start(self) -> None:
+        """Hand out the runs (to the pool, or to the cluster: the configuration scattered once). An
+        interrupt or error on the way stops what was handed out and closes the cluster."""
+        try:
+            if self.mode == "pool":
+                self._pool = ProcessPoolExecutor(max_workers=min(self.workers, len(self.todo)), initializer=_quiet_worker)
+                for s in self.todo:
+                    self._pending[self._pool.submit(run_safely, s, self.config, s.key in self.wanted)] = s
+            elif self.mode == "dask":
+                from proofs.audit import dask_client
+                client = self._stack.enter_context(dask_client(self.scheduler))  # type: ignore[arg-type]
+                self._client = client
+                config = client.scatter(self.config, broadcast=True) if self.config is not None else None
+                for s in self.todo:
+                    f = client.submit(run_safely, s, config, s.key in self.wanted, pure=False,
+                                      key=f"run-{s.key}-{os.getpid()}-{time.monotonic_ns()}")
+                    self._pending[f] = s
+        except BaseException:
+            self.stop()
+            self.close()
+            raise
+
+    def close(self) -> None:
+        """Let the pool finish (nothing is pending after :meth:`stop` or a complete sweep) and close the
+        cluster."""
         try:
             if self._pool is not None:
                 self._pool.shutdown(wait=True, cancel_futures=True)
+                self._pool = None
         finally:
             self._stack.close()
 
-    def outcomes(self) -> Iterator[tuple[Any, "dict | Failure"]]:
-        """``(spec, outcome)`` for every run, as each finishes."""
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def outcomes(self, stop: "Callable[[], bool] | None" = None, live: Any = None) -> Iterator[tuple[Any, "dict | Failure"]]:
+        """``(spec, outcome)`` for every run, as each finishes. ``stop()`` is asked before each run is
+        taken (true: ``KeyboardInterrupt`` is raised there, with nothing taken, so a finished run is
+        never lost between here and the caller); ``live.asynchronous`` is set while a run executes
+        in this process (an interrupt may then end it at once)."""
         if self.mode == "inline":
             while self._next < len(self.todo):
+                if stop is not None and stop():
+                    raise KeyboardInterrupt
                 s = self.todo[self._next]
-                out = run_safely(s, self.config, s.key in self.wanted)
+                if live is not None:
+                    live.asynchronous = True
+                try:
+                    out = run_safely(s, self.config, s.key in self.wanted)
+                finally:
+                    if live is not None:
+                        live.asynchronous = False
                 self._next += 1
                 yield s, out
             return
         while self._pending:
             for f in self._ready(POLL):
+                if stop is not None and stop():
+                    raise KeyboardInterrupt
                 spec = self._pending.pop(f)
                 yield spec, self._outcome(f, spec)
+            if stop is not None and stop():
+                raise KeyboardInterrupt
 
     def _ready(self, timeout: float) -> list:
         if self._pool is not None:
@@ -134,22 +166,22 @@ class Execution:
             time.sleep(timeout)
         return done
 
-    def _outcome(self, f: Any, spec: Any) -> "dict | Failure":
+    def _outcome(self, f: Any, spec: Any, timeout: float | None = None) -> "dict | Failure":
         try:
             if self._client is not None and f.status == "error":
                 e = f.exception()
                 return _failure_of(spec, e, "".join(traceback.format_exception(type(e), e, f.traceback())))
-            return f.result()
-        except Exception as e:            # a worker killed, a cancelled task: that run fails, the others go on
-            return _failure_of(spec, e)
+            return f.result(timeout=timeout)
+        except Exception as e:            # a lost Dask worker, a cancelled task; a process of the pool that died
+            return _failure_of(spec, e)    # (BrokenProcessPool) fails every run still in that pool
 
     def stop(self) -> list[tuple[Any, "dict | Failure"]]:
         """Stop: the runs that finished but were not handed out, then every worker ended (the pool's
         processes terminated; the Dask tasks cancelled and the client closed on exit)."""
         if self.mode == "inline":
             return []
-        finished = [(s, self._outcome(f, s)) for f, s in list(self._pending.items()) if f.done() and not f.cancelled()
-                    and (self._client is None or f.status in ("finished", "error"))]
+        finished = [(s, self._outcome(f, s, timeout=0.5)) for f, s in list(self._pending.items())
+                    if f.done() and not f.cancelled() and (self._client is None or f.status == "finished")]
         rest = [f for f in self._pending if not f.done()]
         self._pending = {}
         if self._pool is not None:

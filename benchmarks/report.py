@@ -42,8 +42,9 @@ def mean_ci(values: list[float]) -> tuple[float, float]:
 
 
 #: how the report's intervals are made (said under every table that shows them)
-INTERVAL_RULE = ("95% intervals for the mean over runs: for counts (collisions, goals, steps) the wider of the Student "
-                 "t interval and the exact Poisson (Garwood) interval, truncated at 0 - the first allows for runs "
+INTERVAL_RULE = ("95% intervals for the mean over runs: for counts (collisions, goals, steps) the union of the Student "
+                 "t interval and the exact Poisson (Garwood) interval (from the lower of their lower ends to the higher "
+                 "of their upper ends), truncated at 0 - the first allows for runs "
                  "that differ more than a Poisson count would, the second keeps an honest width when every run "
                  "gives the same count (0 collisions in 5 runs: [0, 0.7], not [0, 0]); Student t truncated at 0 "
                  "for distances; no interval from one run")
@@ -82,10 +83,11 @@ def fmt_interval(values, fmt: str = "{:.1f}", count: bool = True, bold: bool = F
 
 def paired(a: list[dict], b: list[dict], key: str = "collisions") -> tuple[int, float, float | None, float | None, bool]:
     """``b`` against ``a``, run by run on the seeds both have (the same world for both schemes): the
-    number of pairs, the mean difference b - a, its 95% interval and whether it excludes 0 (the two
-    are *separated*). The interval is Student t on the differences; when they are all equal (no
-    spread to estimate from) separation needs the exact sign test instead (every pair the same sign,
-    2 * 0.5^n < 0.05: n >= 6). One pair separates nothing."""
+    number of pairs, the mean difference b - a, its 95% interval (Student t on the differences) and
+    whether it excludes 0 (the two are *separated*). One pair separates nothing and has no interval.
+    When every difference is the same (no spread to estimate), there is no interval either, and they
+    are separated when that difference is not 0 and there are at least two pairs - the limit of the
+    t interval as the spread goes to zero, so that more agreement never weakens the verdict."""
     sa = {r["seed"]: r[key] for r in a}
     d = np.array([r[key] - sa[r["seed"]] for r in b if r["seed"] in sa], float)
     n = len(d)
@@ -95,7 +97,7 @@ def paired(a: list[dict], b: list[dict], key: str = "collisions") -> tuple[int, 
     if n < 2:
         return n, m, None, None, False
     if float(d.std(ddof=1)) == 0.0:
-        return n, m, m, m, m != 0.0 and 2 * 0.5 ** n < 0.05
+        return n, m, None, None, m != 0.0
     from scipy.stats import t
     h = float(t.ppf(0.975, n - 1) * d.std(ddof=1) / math.sqrt(n))
     return n, m, m - h, m + h, (m - h > 0.0) or (m + h < 0.0)
@@ -186,11 +188,16 @@ def _versus(g: dict, best: str, other: str, t: float) -> str:
     mean = float(np.mean([r["collisions"] for r in g[(other, t)]]))
     if n == 0:
         return f"{other} {mean:.1f} (no seed in common)"
-    diff = f"{m:+.1f}" + (f" [{lo:+.1f}, {hi:+.1f}]" if lo is not None else "")
-    if m == 0.0 and (lo is None or lo == hi):
-        verdict = "the same" if lo is not None else f"tied with {n} run"
+    if lo is not None:
+        diff = f"{m:+.1f} [{lo:+.1f}, {hi:+.1f}]"
+    elif n >= 2:
+        diff = f"{m:+.1f} on each of the {n} seeds"
+    else:
+        diff = f"{m:+.1f}"
+    if m == 0.0 and lo is None and n >= 2:
+        verdict = "the same"
     elif sep:
-        verdict = "more, separated"
+        verdict = ("more" if m > 0 else "fewer") + ", separated"
     else:
         verdict = f"not separated with {n} run{'s' if n != 1 else ''}"
     return f"{other} {mean:.1f} ({diff}: {verdict})"
@@ -248,9 +255,10 @@ def findings(records: list[dict], paper_numbers: bool = True) -> str:
     if not fewest:
         return "\n".join(out) or "- one scheme per t_F: nothing to compare"
     out.append("")
-    out.append("Separated: the 95% interval of the mean per-seed difference excludes 0 (Student t on the differences; "
-               "the exact sign test when they are all equal); not separated: these runs cannot tell the two apart - "
-               "more seeds (--runs) may.")
+    out.append("Paired by seed: the difference to the scheme with the fewest, world by world. Separated: the 95% interval "
+               "of the mean difference (Student t) excludes 0, or every seed gives the same non-zero difference; not "
+               "separated: these runs cannot tell the two apart - more seeds (--runs) may. Each comparison is a 95% "
+               "statement of its own (no correction for making several).")
     return "\n".join(out)
 
 

@@ -48,6 +48,19 @@ FIELDS = ["scheme", "t_f", "seed", "robot_model", "obstacles", "speed_min", "spe
           "goals_reached", "distance", "steps", "no_admissible_steps", "decision_ms_median", "decision_ms_p99"]
 
 
+def _num(v: float) -> str:
+    """A number in a run's key: ``"inf"``, the short ``%g`` form when it gives the number back exactly
+    (``5``, ``1.5``), else the shortest exact form (``2.0000001``); ``-0`` is ``0``. Two different
+    values never share a key, and one value has one key."""
+    if isinstance(v, float) and math.isinf(v):
+        return "inf"
+    if isinstance(v, int) and not isinstance(v, bool):
+        return str(v)
+    x = float(v) + 0.0
+    short = f"{x:g}"
+    return short if float(short) == x else repr(x)
+
+
 #: the grid's axes beyond scheme, t_F and seed (``--obstacles``, ``--speed``, ``--robot``): the
 #: configuration fields a run may set for itself, and the tag each puts in a run's key
 AXES = {"obstacles": "n", "speed_min": "vmin", "speed_max": "vmax", "robot_model": ""}
@@ -69,9 +82,8 @@ class RunSpec:
 
     @property
     def key(self) -> str:
-        tf = "inf" if math.isinf(self.t_f) else f"{self.t_f:g}"
-        tags = "".join(f"_{AXES[k]}{v:g}" if isinstance(v, (int, float)) else f"_{v}" for k, v in self.axes)
-        return f"{spec_filename(self.scheme)}_tf{tf}_seed{self.seed}{tags}"
+        tags = "".join(f"_{AXES[k]}{_num(v)}" if isinstance(v, (int, float)) else f"_{v}" for k, v in self.axes)
+        return f"{spec_filename(self.scheme)}_tf{_num(self.t_f)}_seed{self.seed}{tags}"
 
     def config(self, config: "BenchmarkConfig | IndoorConfig") -> "BenchmarkConfig | IndoorConfig":
         """The sweep's configuration with this run's axes set."""
@@ -175,10 +187,9 @@ class CrowdSpec:
 
     @property
     def key(self) -> str:
-        tf = "inf" if math.isinf(self.t_f) else f"{self.t_f:g}"
         name = re.sub(r"[^A-Za-z0-9.-]", "-", self.scene)
         variant = spec_filename(self.scheme) + (f"-{self.notion}" if self.notion else "")
-        return f"{name}.{self.sha256[:8]}_{variant}_tf{tf}_seed{self.seed}"
+        return f"{name}.{self.sha256[:8]}_{variant}_tf{_num(self.t_f)}_seed{self.seed}"
 
     def run(self, config: object, record_trajectory: bool) -> dict:
         """The run's record: :data:`benchmarks.crowd.CROWD_FIELDS` (``notion`` None for a scheme without
@@ -310,18 +321,18 @@ class Interrupted(Exception):
 
 
 class _Sigint:
-    """The sweep's SIGINT handler: the first interrupt raises KeyboardInterrupt (at once, or after the
-    run file being written is complete); later ones are ignored while the sweep stops (bounded)."""
+    """The sweep's SIGINT handler: it records the interrupt (``hit``), which the sweep acts on at its
+    next safe point (before taking the next finished run: none is lost); while a run executes in
+    this process (``asynchronous``) it raises KeyboardInterrupt at once, ending that run."""
 
     def __init__(self) -> None:
         self.hit = False
-        self.saving = False
+        self.asynchronous = False
 
     def __call__(self, signum, frame) -> None:
-        if self.hit:
-            return
+        first = not self.hit
         self.hit = True
-        if not self.saving:
+        if first and self.asynchronous:
             raise KeyboardInterrupt
 
 
@@ -366,45 +377,43 @@ def run_grid(specs: list, config: "BenchmarkConfig | IndoorConfig | None", out: 
     fails: list = []
     guard = _Sigint()
     main = threading.current_thread() is threading.main_thread()
-    old = signal.signal(signal.SIGINT, guard) if main else None
     t_run = time.perf_counter()
 
     def save(spec, outcome) -> None:
-        guard.saving = True
-        try:
-            if isinstance(outcome, Failure):
-                fails.append(outcome)
-                write_atomic(failed_dir / f"{spec.key}.txt", f"{outcome.error}\n\n{outcome.traceback}")
-            else:
-                write_atomic(runs / f"{spec.key}.json", json.dumps(outcome, sort_keys=True))
-                (failed_dir / f"{spec.key}.txt").unlink(missing_ok=True)
-        finally:
-            guard.saving = False
+        if isinstance(outcome, Failure):
+            fails.append(outcome)
+            write_atomic(failed_dir / f"{spec.key}.txt", f"{outcome.error}\n\n{outcome.traceback}")
+        else:
+            write_atomic(runs / f"{spec.key}.json", json.dumps(outcome, sort_keys=True))
+            (failed_dir / f"{spec.key}.txt").unlink(missing_ok=True)
         nonlocal t_run
         now = time.perf_counter()
         bar.advance(spec.key, outcome, now - t_run if ex.mode == "inline" else None)
         t_run = now
-        if guard.hit:
-            raise KeyboardInterrupt
 
     ex = Execution(todo, config, wanted, workers=workers, scheduler=scheduler)
+    old = None
     try:
-        with ex:
-            try:
-                for spec, outcome in ex.outcomes():
-                    save(spec, outcome)
-            except KeyboardInterrupt:
-                guard.hit = True
-                for spec, outcome in ex.stop():      # finished while we stopped: kept too
-                    if not isinstance(outcome, Failure):
-                        write_atomic(runs / f"{spec.key}.json", json.dumps(outcome, sort_keys=True))
-                done = sum((runs / f"{s.key}.json").exists() for s in unique)
-                bar.close()
-                raise Interrupted(done, len(unique), out) from None
+        if main:
+            old = signal.signal(signal.SIGINT, guard)
+        try:
+            ex.start()
+            for spec, outcome in ex.outcomes(lambda: guard.hit, guard):
+                save(spec, outcome)
+        except KeyboardInterrupt:
+            guard.hit = True
+            for spec, outcome in ex.stop():      # finished while we stopped: kept too
+                if not isinstance(outcome, Failure):
+                    write_atomic(runs / f"{spec.key}.json", json.dumps(outcome, sort_keys=True))
+            done = sum((runs / f"{s.key}.json").exists() for s in unique)
+            bar.close()
+            raise Interrupted(done, len(unique), out) from None
+        finally:
+            ex.close()
     finally:
         bar.close()
         if main:
-            signal.signal(signal.SIGINT, old)
+            signal.signal(signal.SIGINT, old if old is not None else signal.default_int_handler)
     if fails and failures is None:
         raise RuntimeError(f"run {fails[0].key} failed: {fails[0].error}\n{fails[0].traceback}")
     if failures is not None:

@@ -137,25 +137,11 @@ class _Pack:
     @staticmethod
     def _from_motion(motion: tuple) -> "_Pack":
         """The same pack, for linear and sampled predictions only, from the model's flat motion
-        arrays (:func:`safety.world._motion`): a sampled trace's segments are its consecutive knots,
-        then the tail ray from the last knot; a linear one is a ray from ``t = 0``."""
+        arrays (:func:`safety.world._motion`), in one compiled pass (:func:`safety._kernel.pack_motion`):
+        a sampled trace's segments are its consecutive knots, then the tail ray from the last knot; a
+        linear one is a ray from ``t = 0``."""
         kind, first, count, xp, fx, fy, par = motion
-        nseg = np.where(count >= 2, count - 1, 0)
-        has = nseg > 0
-        idx = np.concatenate([np.arange(f, f + n) for f, n in zip(first[has], nseg[has])]) if has.any() \
-            else np.zeros(0, np.int64)
-        f2 = np.stack([fx, fy], axis=1)
-        a, b = f2[idx], f2[idx + 1]
-        offs = np.concatenate([[0], np.cumsum(nseg)[:-1]])
-        lo, hi = _boxes(a, b, offs, has)
-        sampled = kind == 1
-        last = first + count - 1
-        ray_t = np.where(sampled, xp[np.where(sampled, last, 0)] if len(xp) else 0.0, 0.0)
-        ray_o = par[:, 1:3].copy()
-        if sampled.any():
-            ray_o[sampled] = f2[last[sampled]]
-        return _Pack(xp[idx], xp[idx + 1], a, b, offs[has], nseg[has], np.nonzero(has)[0], lo, hi,
-                     ray_t.astype(float), ray_o, par[:, 3:5].copy())
+        return _Pack(*_kernel.pack_motion(kind, first, count, xp, fx, fy, par))
 
     def rest_distances(self, points: np.ndarray, ts: np.ndarray, enough: np.ndarray) -> np.ndarray:
         """Distances (C, N) from ``points[c]`` to every trace after ``ts[c]`` (T2): exact, except
@@ -375,14 +361,14 @@ class ICSChecker:
         :meth:`_in_range` (vectorised; the same tests - a row that fails is then named by the
         per-row loop)."""
         robot, fam = self.robot, self.maneuvers
-        x, y, vx, vy = states.T
+        if self.body or type(robot) is not PointMass:
+            return False        # the heading models, or a robot class with tests of its own: the per-row tests
+        x, y = states[:, 0], states[:, 1]
         if not (np.all(np.abs(x) <= LIM.MAX_COORDINATE) and np.all(np.abs(y) <= LIM.MAX_COORDINATE)):
             return False
-        speed = np.hypot(vx, vy)
+        speed = _speeds(states)
         if not np.all(speed <= LIM.MAX_SPEED):
             return False
-        if self.body:
-            return False        # the heading models: the per-row tests
         top = speed + fam.swerve_steps * robot.a_max * robot.dt
         if robot.v_max is None and not np.all(top <= LIM.MAX_SPEED):
             return False
@@ -402,7 +388,7 @@ class ICSChecker:
             return []
         fam, robot = self.maneuvers, self.robot
         order = self._order(None)
-        periods = self._periods_many(np.hypot(states[:, 2], states[:, 3]))
+        periods = self._periods_many(_speeds(states))
         cw = self._compiled_world(world, int(periods.max()) + at, at)
         if cw is None:
             return None
@@ -1087,6 +1073,12 @@ class ICSChecker:
             hi = np.maximum(hi, x.max(axis=0))
         return np.minimum.reduce([lo[:, 0] - r - ws.xmin, lo[:, 1] - r - ws.ymin,
                                   ws.xmax - hi[:, 0] - r, ws.ymax - hi[:, 1] - r])
+
+
+def _speeds(states: np.ndarray) -> np.ndarray:
+    """``math.hypot(vx, vy)`` of every row, as the per-state path computes a speed (``numpy.hypot`` may
+    differ from it in the last bit, and a bound must be decided the same way for one state or many)."""
+    return np.fromiter(map(math.hypot, states[:, 2].tolist(), states[:, 3].tolist()), float, states.shape[0])
 
 
 def _growths(world: WorldModel) -> np.ndarray:

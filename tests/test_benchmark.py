@@ -179,7 +179,7 @@ def test_report_layout_and_statistics():
     assert m == 2.0 and h == pytest.approx(4.302652729911275 / math.sqrt(3))
     f = findings(recs)
     assert "fewest collisions at every t_F: yes" in f and "TVDW has the most collisions at every t_F: yes" in f
-    assert "TVDW 6.0 (+5.0 [+5.0, +5.0]: not separated with 3 runs)" in f      # 3 equal differences: sign test
+    assert "TVDW 6.0 (+5.0 on each of the 3 seeds: more, separated)" in f      # no spread: no interval shown
     assert PAPER["ICS-AVOID"][3.0] == [0, 0, 0, 0, 0]
     assert "(" not in table_i(recs, paper_numbers=False).split("\n\n")[0].replace("(s)", "")
 
@@ -208,6 +208,12 @@ def test_intervals_never_go_below_zero_and_one_run_has_none():
         assert lo is None or lo >= 0.0
 
 
+def _versus_text(base, other):
+    from benchmarks.report import _group, _versus
+    g = _group(base + other)
+    return _versus(g, base[0]["scheme"], other[0]["scheme"], base[0]["t_f"])
+
+
 def _rec(scheme, t, seed, c):
     return {"scheme": scheme, "t_f": t, "seed": seed, "collisions": c, "goals_reached": 1, "distance": 1.0,
             "no_admissible_steps": 0, "decision_ms_median": 1.0, "decision_ms_p99": 2.0}
@@ -218,7 +224,7 @@ def test_findings_respect_ties_pairing_and_the_number_of_runs():
     # ties: the same mean is a tie, not a win
     tie = [_rec("NLVO", 5.0, i, 0) for i in range(5)] + [_rec("ICS-AVOID", 5.0, i, 0) for i in range(5)]
     f = findings(tie)
-    assert "NLVO and ICS-AVOID tied at 0.0 per run" in f and "ICS-AVOID 0.0 (+0.0 [+0.0, +0.0]: the same)" in f
+    assert "NLVO and ICS-AVOID tied at 0.0 per run" in f and "ICS-AVOID 0.0 (+0.0 on each of the 5 seeds: the same)" in f
     # one run separates nothing
     one = [_rec("TVDW", 1.0, 0, 9), _rec("ICS-AVOID", 1.0, 0, 0)]
     assert "not separated with 1 run" in findings(one) and "tied with 1 run" not in findings(one)
@@ -226,8 +232,15 @@ def test_findings_respect_ties_pairing_and_the_number_of_runs():
     a = [_rec("A", 1.0, i, c) for i, c in enumerate([0, 10, 20, 30, 40, 50])]
     b = [_rec("B", 1.0, i, c + 1) for i, c in enumerate([0, 10, 20, 30, 40, 50])]
     n, m, lo, hi, sep = paired(a, b)
-    assert (n, m, sep) == (6, 1.0, True)                        # sign test: 6 of 6, p = 0.031
-    assert not paired(a[:5], b[:5])[4]                          # 5 of 5: p = 0.0625, not separated
+    assert (n, m, lo, hi, sep) == (6, 1.0, None, None, True)    # no spread: no interval, separated
+    assert paired(a[:2], b[:2])[4] and not paired(a[:1], b[:1])[4]
+    # monotone: more agreement never weakens the verdict (3 equal differences vs 3 that differ a little)
+    c = [_rec("C", 1.0, i, x) for i, x in enumerate([5, 5, 6])]
+    z = [_rec("Z", 1.0, i, 0) for i in range(3)]
+    e = [_rec("E", 1.0, i, 5) for i in range(3)]
+    assert paired(z, c)[4] and paired(z, e)[4]
+    # the verdict follows the sign: fewer is not "more"
+    assert "fewer, separated" in _versus_text(b, a) and "more, separated" in _versus_text(a, b)
     # unpaired seeds are left out of the comparison
     assert paired(a, [_rec("B", 1.0, 99, 3)])[0] == 0
     noisy = [_rec("B", 1.0, i, c + d) for i, (c, d) in enumerate(zip([0, 10, 20, 30, 40, 50], [3, -1, 2, 0, 4, -2]))]

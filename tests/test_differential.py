@@ -157,6 +157,16 @@ def test_the_batch_names_the_first_row_out_of_range():
     states[2, 0] = 2e4                                  # beyond MAX_COORDINATE
     with pytest.raises(S.InvalidInputError, match=r"states\[2\]"):
         S.ICSChecker(robot).check_many(states, world)
+    # 1-ulp boundaries: numpy.hypot gives 100.0 where math.hypot (the per-state path) gives
+    # 100.00000000000001 (speed limit), and a period count of 1000 where the per-state one is 1001
+    for robot_b, row, why in ((S.PointMass(0.3, 50.0, 0.1, 100.0), [0.0, 0.0, 95.2424049790511, 30.477603150615753],
+                               "speed"),
+                              (S.PointMass(0.3, 1.0, 0.1, 100.0), [0.0, 0.0, 49.52763289594871, 84.33180645358037],
+                               "periods")):
+        with pytest.raises(S.InvalidInputError, match=why):
+            S.ICSChecker(robot_b).check(row, world)
+        with pytest.raises(S.InvalidInputError, match=why):
+            S.ICSChecker(robot_b).check_many(np.array([[0.0, 0.0, 0.0, 0.0], row]), world)
     fast = S.PointMass(0.5, 3.0, 0.1, None)             # uncapped: the swerves' top speed is checked
     st_fast = np.array([[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 99.99, 0.0]])
     with pytest.raises(S.InvalidInputError, match=r"swerves stay below"):

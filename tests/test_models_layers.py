@@ -147,7 +147,7 @@ def test_cli_robot_option(tmp_path):
                  "--workers", "1", "--no-plots", "--out", str(out)]) == 0
     cfg = json.loads((out / "config.json").read_text())["config"]
     assert cfg["robot_model"] == "unicycle" and cfg["omega_max"] == 1.5
-    assert "another robot than the paper's" in (out / "report.md").read_text()
+    assert "no paper values: the settings are not the paper's" in (out / "report.md").read_text()
     with pytest.raises(SystemExit):
         main(["--robot", "boat", "--out", str(tmp_path / "x")])
     with pytest.raises(SystemExit):

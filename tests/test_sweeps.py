@@ -9,7 +9,6 @@ import io
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -54,12 +53,6 @@ def _runs(out: Path) -> dict:
             for r in d["runs"]}
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory):
     """A Dask scheduler and two single-threaded workers on localhost, each its own process (the `dask`
@@ -69,22 +62,20 @@ def cluster(tmp_path_factory):
     (mods / "flaky_scheme.py").write_text(FLAKY)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(mods), str(ROOT), os.environ.get("PYTHONPATH", "")])}
     dask = str(Path(sys.executable).parent / "dask")
-    port = _free_port()
-    addr = f"tcp://127.0.0.1:{port}"
-    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-                              env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    sched_file = tmp_path_factory.mktemp("sched") / "scheduler.json"
+    # port 0: the scheduler takes a free port itself and writes its address to the file (no race)
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                               "--scheduler-file", str(sched_file)], env=env, stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL)]
     try:
         deadline = time.time() + 60
-        while True:
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=1).close()
-                break
-            except OSError:
-                if time.time() > deadline:
-                    raise
-                time.sleep(0.2)
+        while not sched_file.exists() or not sched_file.read_text().strip().endswith("}"):
+            assert procs[0].poll() is None and time.time() < deadline
+            time.sleep(0.2)
+        addr = json.loads(sched_file.read_text())["address"]
         for _ in range(2):
-            procs.append(subprocess.Popen([dask, "worker", addr, "--nthreads", "1", "--no-dashboard"], env=env,
+            procs.append(subprocess.Popen([dask, "worker", "--scheduler-file", str(sched_file), "--nthreads", "1",
+                                           "--no-dashboard"], env=env,
                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         with Client(addr, timeout=30) as c:
             c.wait_for_workers(2, timeout=60)
@@ -304,3 +295,38 @@ def test_scheduler_options_are_checked(capsys, tmp_path):
             main(["--out", str(tmp_path), *bad])
         assert e.value.code == 2
         assert what in capsys.readouterr().err
+
+
+class _Spec:
+    """A stand-in run: returns a record, or raises KeyboardInterrupt (an interrupt during the run)."""
+
+    def __init__(self, key: str, interrupt: bool = False):
+        self.key, self.interrupt = key, interrupt
+
+    def run(self, config, record_trajectory):
+        if self.interrupt:
+            raise KeyboardInterrupt
+        return {"collisions": 0, "goals_reached": 1, "key": self.key}
+
+
+def test_the_sigint_handler_is_restored_and_an_interrupt_keeps_what_finished(tmp_path):
+    from benchmarks.runner import Interrupted, run_grid
+    before = signal.getsignal(signal.SIGINT)
+    assert run_grid([_Spec("a"), _Spec("b")], None, tmp_path, workers=1, progress=False) == [
+        {"collisions": 0, "goals_reached": 1, "key": "a"}, {"collisions": 0, "goals_reached": 1, "key": "b"}]
+    assert signal.getsignal(signal.SIGINT) is before
+    specs = [_Spec("c"), _Spec("d", interrupt=True), _Spec("e")]
+    with pytest.raises(Interrupted) as e:
+        run_grid(specs, None, tmp_path / "i", workers=1, progress=False)
+    assert (e.value.done, e.value.total) == (1, 3) and "run the same command again" in str(e.value)
+    assert sorted(f.name for f in (tmp_path / "i" / "runs").iterdir()) == ["c.json"]
+    assert signal.getsignal(signal.SIGINT) is before
+
+
+def test_keys_tell_every_cell_apart():
+    from benchmarks.runner import RunSpec
+    a = RunSpec("TVDW", 5.0, 0, 10.0, (("speed_max", 10.0), ("speed_min", 2.0)))
+    b = RunSpec("TVDW", 5.0, 0, 10.0, (("speed_max", 10.0), ("speed_min", 2.0000001)))
+    assert a.key == "TVDW_tf5_seed0_vmax10_vmin2" and a.key != b.key
+    assert RunSpec("TVDW", 1.0000001, 0, 10.0).key != RunSpec("TVDW", 1.0, 0, 10.0).key
+    assert RunSpec("TVDW", 5.0, 0, 10.0, (("speed_min", -0.0),)).key == RunSpec("TVDW", 5.0, 0, 10.0, (("speed_min", 0.0),)).key
