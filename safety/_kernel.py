@@ -113,6 +113,76 @@ def grid_positions(t, kind, first, count, xp, fx, fy, par):
 
 
 @njit(cache=True, fastmath=False)
+def pack_motion(kind, first, count, xp, fx, fy, par):
+    """The packed traces of linear and sampled predictions (``safety.checker._Pack``) from a model's
+    motion arrays (:func:`grid_positions`' layout), in one pass: a sampled trace's segments are its
+    consecutive knots (travelled during ``[xp[q], xp[q + 1]]``), then the tail ray from the last
+    knot; a linear one is a ray from ``t = 0``. Returns ``(ta, tb, a, b, starts, counts, owners,
+    box_lo, box_hi, ray_t, ray_o, ray_v)``: the boxes are each obstacle's segment end points'
+    extremes (exact: a minimum of copies)."""
+    N = kind.shape[0]
+    S = 0
+    K = 0
+    for i in range(N):
+        if count[i] >= 2:
+            S += count[i] - 1
+            K += 1
+    ta = np.empty(S)
+    tb = np.empty(S)
+    a = np.empty((S, 2))
+    b = np.empty((S, 2))
+    starts = np.empty(K, np.int64)
+    counts = np.empty(K, np.int64)
+    owners = np.empty(K, np.int64)
+    lo = np.empty((K, 2))
+    hi = np.empty((K, 2))
+    ray_t = np.zeros(N)
+    ray_o = np.empty((N, 2))
+    ray_v = np.empty((N, 2))
+    s = 0
+    k = 0
+    for i in range(N):
+        n = count[i] - 1 if count[i] >= 2 else 0
+        if n > 0:
+            starts[k] = s
+            counts[k] = n
+            owners[k] = i
+            lx = np.inf
+            ly = np.inf
+            hx = -np.inf
+            hy = -np.inf
+            for q in range(n):
+                j = first[i] + q
+                ta[s + q] = xp[j]
+                tb[s + q] = xp[j + 1]
+                a[s + q, 0] = fx[j]
+                a[s + q, 1] = fy[j]
+                b[s + q, 0] = fx[j + 1]
+                b[s + q, 1] = fy[j + 1]
+                lx = min(lx, fx[j], fx[j + 1])
+                ly = min(ly, fy[j], fy[j + 1])
+                hx = max(hx, fx[j], fx[j + 1])
+                hy = max(hy, fy[j], fy[j + 1])
+            lo[k, 0] = lx
+            lo[k, 1] = ly
+            hi[k, 0] = hx
+            hi[k, 1] = hy
+            s += n
+            k += 1
+        if kind[i] == 1:
+            last = first[i] + count[i] - 1
+            ray_t[i] = xp[last]
+            ray_o[i, 0] = fx[last]
+            ray_o[i, 1] = fy[last]
+        else:
+            ray_o[i, 0] = par[i, 1]
+            ray_o[i, 1] = par[i, 2]
+        ray_v[i, 0] = par[i, 3]
+        ray_v[i, 1] = par[i, 4]
+    return ta, tb, a, b, starts, counts, owners, lo, hi, ray_t, ray_o, ray_v
+
+
+@njit(cache=True, fastmath=False)
 def _seg_dist(px, py, ax, ay, bx, by):
     ux = bx - ax
     uy = by - ay

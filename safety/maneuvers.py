@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import _validate as V
 from . import limits as LIM
 from .errors import InvalidInputError
-from .robot import PointMass, zoh_step
+from .robot import BOUND_RTOL, PointMass, zoh_step
 
 __all__ = ["BrakingManeuvers", "ManeuverPlan", "integrate"]
 
@@ -180,13 +180,15 @@ class BrakingManeuvers:
         Raises :class:`InvalidInputError` for a malformed or out-of-range state.
         """
         s = robot.state(state)
-        out = [self.brake_control(robot, s[2:])]
-        if self.swerve_steps >= 1:
-            for j in range(self.directions):
-                u = self.swerve_control(robot, j)
-                if robot.speed_ok(float(np.hypot(*(s[2:] + u * robot.dt)))):
-                    out.append(u)
-        return np.array(out)
+        brake = self.brake_control(robot, s[2:])
+        if self.swerve_steps < 1:
+            return brake[None, :]
+        # every swerve_control(robot, j), in order
+        u = robot.a_max * self._units  # type: ignore[attr-defined]
+        v1 = s[2:][None, :] + u * robot.dt            # the velocity after one period of each
+        keep = np.ones(len(u), bool) if robot.v_max is None else \
+            np.hypot(v1[:, 0], v1[:, 1]) <= robot.v_max * (1.0 + BOUND_RTOL)     # robot.speed_ok, elementwise
+        return np.vstack([brake[None, :], u[keep]])
 
 
 def integrate(robot: PointMass, state: NDArray[np.float64], u_first: NDArray[np.float64], ks: NDArray[np.int_],

@@ -808,27 +808,35 @@ def _motion(world: "WorldModel") -> tuple | None:
     override ``positions``)."""
     obs = world.obstacles
     N = len(obs)
-    kind = np.zeros(N, np.int64)
-    count = np.zeros(N, np.int64)
-    par = np.zeros((N, 5))
+    kinds: list[int] = []
+    counts: list[int] = []
+    rows: list[tuple] = []         # each obstacle's five parameters, made one array below
     knots, vals = [], []
-    for i, o in enumerate(obs):
-        if type(o) is LinearPrediction:
-            par[i, 1:3], par[i, 3:5] = o.position0, o.velocity
-            continue
-        if type(o) is SampledPrediction:
-            kind[i] = 1
-            par[i, 0], par[i, 1:3], par[i, 3:5] = o.times[-1], o.samples[-1], o.tail_velocity
-            knots.append(o.times)
-            vals.append(o.samples)
-        elif type(o) is PeriodicPrediction:
-            kind[i] = 2
-            par[i, :3] = o.phase, o.speed, o.length
+    for o in obs:
+        t = type(o)
+        if t is SampledPrediction:
+            tm, sm, tv = o.times, o.samples, o.tail_velocity  # type: ignore[attr-defined]
+            kinds.append(1)
+            rows.append((tm[-1], sm[-1, 0], sm[-1, 1], tv[0], tv[1]))
+            knots.append(tm)
+            vals.append(sm)
+            counts.append(tm.shape[0])
+        elif t is LinearPrediction:
+            p, v = o.position0, o.velocity  # type: ignore[attr-defined]
+            kinds.append(0)
+            counts.append(0)
+            rows.append((0.0, p[0], p[1], v[0], v[1]))
+        elif t is PeriodicPrediction:
+            kinds.append(2)
+            rows.append((o.phase, o.speed, o.length, 0.0, 0.0))  # type: ignore[attr-defined]
             knots.append(o._cum)  # type: ignore[attr-defined]
             vals.append(o._closed)  # type: ignore[attr-defined]
+            counts.append(o._cum.shape[0])  # type: ignore[attr-defined]
         else:
             return None
-        count[i] = knots[-1].shape[0]
+    kind = np.array(kinds, np.int64)
+    count = np.array(counts, np.int64)
+    par = np.array(rows, float).reshape(N, 5)
     first = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
     xp = np.concatenate(knots) if knots else np.zeros(0)
     fp = np.concatenate(vals) if vals else np.zeros((0, 2))

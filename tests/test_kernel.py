@@ -155,3 +155,21 @@ def test_kernel_theorem_at_bisected_boundary_states(robot, world, data):
     assert not checker.check(s1, world, at_period=1).is_ics
     if v.clearance > checker.margin + REBASE_ROUNDING:
         assert not checker.check(s1, world.shifted(robot.dt)).is_ics
+
+
+@settings(max_examples=200)
+@given(sst.robots(), st.data())
+def test_the_kernel_is_its_definition_row_by_row(robot, data):
+    """Kernel(s): the brake control, then u_j for each direction whose one-period swerve keeps
+    |v| <= v_max (speed_ok), in direction order - the vectorised construction equals that loop bit
+    for bit."""
+    fam = S.BrakingManeuvers(data.draw(st.integers(1, 24)), data.draw(st.integers(0, 4)))
+    s = np.asarray(data.draw(sst.states(robot, S.WorldModel([]))), float)
+    want = [fam.brake_control(robot, s[2:])]
+    if fam.swerve_steps >= 1:
+        for j in range(fam.directions):
+            u = fam.swerve_control(robot, j)
+            if robot.speed_ok(float(np.hypot(*(s[2:] + u * robot.dt)))):
+                want.append(u)
+    got = fam.kernel(robot, s)
+    assert got.shape == (len(want), 2) and np.array_equal(got, np.array(want))

@@ -187,7 +187,7 @@ def test_packed_traces_from_the_motion_arrays_equal_the_generic_packing(world):
     slow = _Pack.build(world)
     for name in fast.__dataclass_fields__:
         a, b = getattr(fast, name), getattr(slow, name)
-        assert a.shape == b.shape and np.array_equal(a, b), name
+        assert a.shape == b.shape and a.dtype.kind == b.dtype.kind and np.array_equal(a, b), name
 
 
 @given(sst.worlds(max_obstacles=6), st.floats(0, 10))
