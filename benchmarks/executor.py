@@ -83,6 +83,7 @@ class Execution:
         self._client: Any = None
         self._pending: dict = {}          # future -> spec, not handed out yet
         self._next = 0                    # inline mode: the next spec to run
+        self._isolated = False            # the pool broke: runs are now made one by one, each alone
 
     @property
     def mode(self) -> str:
@@ -148,14 +149,31 @@ class Execution:
                 self._next += 1
                 yield s, out
             return
-        while self._pending:
+        broken: list = []          # runs of a pool whose process died: each is made again alone
+        while self._pending or broken:
+            if not self._pending:
+                # one run at a time in a fresh single-process pool: a run that kills its process again
+                # fails alone, the others are made (docs/choices.md "A worker process that dies")
+                self._isolate(broken.pop(0))
             for f in self._ready(POLL):
                 if stop is not None and stop():
                     raise KeyboardInterrupt
                 spec = self._pending.pop(f)
-                yield spec, self._outcome(f, spec)
+                out = self._outcome(f, spec)
+                if isinstance(out, Failure) and out.error.startswith("BrokenProcessPool") and not self._isolated:
+                    broken.append(spec)
+                    continue
+                yield spec, out
             if stop is not None and stop():
                 raise KeyboardInterrupt
+
+    def _isolate(self, spec: Any) -> None:
+        """Submit ``spec`` alone to a new single-process pool (the old one is broken)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+        self._isolated = True
+        self._pool = ProcessPoolExecutor(max_workers=1, initializer=_quiet_worker)
+        self._pending[self._pool.submit(run_safely, spec, self.config, spec.key in self.wanted)] = spec
 
     def _ready(self, timeout: float) -> list:
         if self._pool is not None:

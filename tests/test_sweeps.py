@@ -141,6 +141,32 @@ def test_a_failing_run_in_local_processes_is_reported_too(tmp_path, capsys, monk
         assert [r["t_f"] for r in d["runs"]] == [1.0] and len(d["failed"]) == 1
 
 
+#: a user scheme whose process dies (not an exception) at t_F = 5 s
+DIES = '''
+import os
+from schemes import TVDW
+
+
+def make(robot, t_f):
+    if t_f == 5.0:
+        os._exit(3)
+    return TVDW(robot)
+'''
+
+
+def test_a_run_that_kills_its_process_fails_alone(tmp_path, capsys, monkeypatch):
+    (tmp_path / "dies_scheme.py").write_text(DIES)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    args = ["--runs", "3", "--duration", "2", "--tf", "1", "5", "--schemes", "dies_scheme:make", "--no-plots",
+            "--workers", "2", "--out", str(tmp_path / "r")]
+    assert main(args) == 1
+    capsys.readouterr()
+    d = json.loads((tmp_path / "r" / "results.json").read_text())
+    assert sorted(f["key"] for f in d["failed"]) == [f"dies_scheme~make_tf5_seed{i}" for i in range(3)]
+    assert all("BrokenProcessPool" in f["error"] for f in d["failed"])
+    assert sorted(r["seed"] for r in d["runs"]) == [0, 1, 2] and {r["t_f"] for r in d["runs"]} == {1.0}
+
+
 # ------------------------------------------------------------------ Ctrl-C
 
 def _interrupt(tmp_path: Path, *extra: str, group: bool = True) -> tuple[subprocess.CompletedProcess, float, Path]:
