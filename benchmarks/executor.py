@@ -9,6 +9,9 @@ handing out runs, returns the ones that finished but were not handed out yet (no
 lost) and ends the workers at once (a run cut short is simply not finished; it is made again on
 resume).
 
+A run whose worker process dies breaks the pool: its other runs are then made again one at a time,
+each in a fresh single-process pool, so only the run that kills its process fails.
+
 Progress (:class:`Progress`) is on stderr: a tqdm bar with rate and ETA on a terminal, plain lines
 every few seconds when stderr is redirected, one line per run with ``verbose``.
 """
@@ -190,8 +193,8 @@ class Execution:
                 e = f.exception()
                 return _failure_of(spec, e, "".join(traceback.format_exception(type(e), e, f.traceback())))
             return f.result(timeout=timeout)
-        except Exception as e:            # a lost Dask worker, a cancelled task; a process of the pool that died
-            return _failure_of(spec, e)    # (BrokenProcessPool) fails every run still in that pool
+        except Exception as e:            # a lost Dask worker, a cancelled task, a process of the pool that died
+            return _failure_of(spec, e)    # (BrokenProcessPool: outcomes() makes those runs again, each alone)
 
     def stop(self) -> list[tuple[Any, "dict | Failure"]]:
         """Stop: the runs that finished but were not handed out, then every worker ended (the pool's
