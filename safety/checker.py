@@ -319,9 +319,8 @@ class ICSChecker:
         _check_world(world)
         batch = V.integer("batch", batch, minimum=1, maximum=1 << 20)
         at_period = V.integer("at_period", at_period, minimum=0, maximum=self._max_at)
-        if not self._all_in_range(states):
-            for c in range(states.shape[0]):     # the first bad row raises, named
-                self._in_range(self.robot.state(states[c], f"states[{c}]"))
+        for c in range(states.shape[0]):
+            self._in_range(self.robot.state(states[c], f"states[{c}]"))
         self._needs_rest(world)
         C = states.shape[0]
         if self.body:
@@ -356,30 +355,6 @@ class ICSChecker:
                 out.append(Verdict(True, None, float("-inf"), K))
         return out
 
-    def _all_in_range(self, states: np.ndarray) -> bool:
-        """Whether every row of ``states`` (finite, shape (C, 4)) passes ``robot.state`` and
-        :meth:`_in_range` (vectorised; the same tests - a row that fails is then named by the
-        per-row loop)."""
-        robot, fam = self.robot, self.maneuvers
-        if self.body or type(robot) is not PointMass:
-            return False        # the heading models, or a robot class with tests of its own: the per-row tests
-        x, y = states[:, 0], states[:, 1]
-        if not (np.all(np.abs(x) <= LIM.MAX_COORDINATE) and np.all(np.abs(y) <= LIM.MAX_COORDINATE)):
-            return False
-        speed = _speeds(states)
-        if not np.all(speed <= LIM.MAX_SPEED):
-            return False
-        top = speed + fam.swerve_steps * robot.a_max * robot.dt
-        if robot.v_max is None and not np.all(top <= LIM.MAX_SPEED):
-            return False
-        P = self._periods_many(speed)
-        return bool(np.all(P <= LIM.MAX_PERIODS) and np.all(P * robot.dt <= LIM.MAX_HORIZON))
-
-    def _periods_many(self, speed: np.ndarray) -> np.ndarray:
-        """:meth:`_periods` of the point mass for many speeds (the same arithmetic, elementwise)."""
-        fam, a, dt = self.maneuvers, self.robot.a_max, self.robot.dt
-        return fam.swerve_steps + np.ceil((speed + a * dt * fam.swerve_steps) / (a * dt)).astype(np.int64) + 2
-
     def _check_batch_compiled(self, states: np.ndarray, world: WorldModel, at: int) -> list[Verdict] | None:
         """:meth:`_check_compiled` (no hint) for every row of ``states`` in one compiled call
         (:func:`safety._kernel.check_batch`): the same verdicts; None when the world cannot be packed.
@@ -388,7 +363,7 @@ class ICSChecker:
             return []
         fam, robot = self.maneuvers, self.robot
         order = self._order(None)
-        periods = self._periods_many(_speeds(states))
+        periods = np.array([self._periods(math.hypot(float(vx), float(vy))) for vx, vy in states[:, 2:]], np.int64)
         cw = self._compiled_world(world, int(periods.max()) + at, at)
         if cw is None:
             return None
@@ -1073,12 +1048,6 @@ class ICSChecker:
             hi = np.maximum(hi, x.max(axis=0))
         return np.minimum.reduce([lo[:, 0] - r - ws.xmin, lo[:, 1] - r - ws.ymin,
                                   ws.xmax - hi[:, 0] - r, ws.ymax - hi[:, 1] - r])
-
-
-def _speeds(states: np.ndarray) -> np.ndarray:
-    """``math.hypot(vx, vy)`` of every row, as the per-state path computes a speed (``numpy.hypot`` may
-    differ from it in the last bit, and a bound must be decided the same way for one state or many)."""
-    return np.fromiter(map(math.hypot, states[:, 2].tolist(), states[:, 3].tolist()), float, states.shape[0])
 
 
 def _growths(world: WorldModel) -> np.ndarray:
