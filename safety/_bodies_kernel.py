@@ -330,17 +330,17 @@ def cruise(model, L, dt, m, offs, x, y, th, v, c, K, Xc, SPc, poses):
 
 @njit(cache=True, fastmath=False)
 def _rest_phase(X, G, D, t_stop, Rr, margin, hot, latest, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
-                box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b):
+                box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi):
     """Least rest clearance of the resting centres ``X[G-1, d]`` (T2); for a verdict (not ``latest``) it
     stops at the first obstacle at or below ``margin``, the last one that failed tried first."""
     rest = np.inf
     for d in range(D):
         if latest:
             c = _rest_clearance(X[G - 1, d, 0], X[G - 1, d, 1], t_stop, Rr, margin, ray_t, ray_o, ray_v,
-                                ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+                                ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi)
         else:
             bad, c = _rest_fails(X[G - 1, d, 0], X[G - 1, d, 1], t_stop, Rr, margin, hot, ray_t, ray_o, ray_v,
-                                 ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+                                 ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi)
         rest = min(rest, c)
         if not rest > margin and not latest:
             break
@@ -350,7 +350,7 @@ def _rest_phase(X, G, D, t_stop, Rr, margin, hot, latest, ray_t, ray_o, ray_v, r
 @njit(cache=True, fastmath=False)
 def body_check(model, L, offs, rad, amax, dt, m, margin, state, js, turn_rates, ks, B, g0, Gcap, t0, w, R, rho, Rr,
                has_ws, ws, st, eps_pp, latest, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
-               seg_ta, seg_tb, seg_a, seg_b):
+               seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi):
     """Return (index of the first certified maneuver in the given order or -1, its clearance, maneuvers
     evaluated, latest first-failure time over them with ``latest``) for ``state`` at model time ``t0``
     (grid column ``g0``). Maneuver ``n`` turns at ``turn_rates[js[n]]`` after ``ks[n]`` cruise periods.
@@ -454,7 +454,7 @@ def body_check(model, L, offs, rad, amax, dt, m, margin, state, js, turn_rates, 
             rest = prev_rest
         else:
             rest = _rest_phase(X, G, D, t_stop, Rr, margin + eps, hot, latest, ray_t, ray_o, ray_v, ray_dir,
-                               seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+                               seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi)
             for d in range(D):
                 prev[d, 0] = X[G - 1, d, 0]
                 prev[d, 1] = X[G - 1, d, 1]
@@ -508,7 +508,7 @@ def body_check(model, L, offs, rad, amax, dt, m, margin, state, js, turn_rates, 
 @njit(cache=True, fastmath=False)
 def body_first_admissible(model, L, offs, rad, amax, dt, vcap, m, margin, state, controls, still, js, turn_rates, ks, B, Gcap,
                           w, w1, R, rho, Rr, has_ws, ws, st, eps_pp, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
-                          box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b):
+                          box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi):
     """ICS-AVOID's scan for a unicycle or car: the first control (in order) whose next speed is within
     ``vcap``, whose transition is certified (one period, every disk, the obstacles' speed bounds from
     0; ``still[c]`` a larger exact value for a robot staying at rest) and whose next state passes
@@ -551,7 +551,7 @@ def body_first_admissible(model, L, offs, rad, amax, dt, vcap, m, margin, state,
         checked += 1
         idx, clr, n, late = body_check(model, L, offs, rad, amax, dt, m, margin, nxt, js, turn_rates, ks, B, m, Gcap - m, dt,
                                        w1, R, rho, Rr, has_ws, ws, st, eps_pp, False, ray_t, ray_o, ray_v, ray_dir,
-                                       seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+                                       seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi)
         if idx == -2:
             return -2, -1, 0.0, 0.0, checked
         if idx >= 0:

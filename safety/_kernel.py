@@ -23,6 +23,11 @@ REST_SNAP = 1e-12
 SPEED_RTOL = 1e-9
 
 
+#: segments per chunk of a trace's second broad phase (:func:`chunk_boxes`): a closed path of a few hundred
+#: edges is a few dozen boxes, most of them far from any resting point
+CHUNK = 8
+
+
 @njit(cache=True, fastmath=False, inline="always")
 def norm(x, y):
     """``|(x, y)|`` for distances and speeds inside bounds: ``sqrt(x^2 + y^2)`` where the squares can
@@ -199,7 +204,7 @@ def _seg_dist(px, py, ax, ay, bx, by):
 
 @njit(cache=True, fastmath=False)
 def _trace_distance(i, px, py, ts, enough, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
-                    seg_ta, seg_tb, seg_a, seg_b):
+                    seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi):
     """Exact distance (T2) from ``p`` to obstacle ``i``'s trace after ``ts`` - its tail ray, and its
     segments (clipped at ``ts``) unless their bounding box is farther than ``enough``, whose box
     distance (a lower bound above ``enough``) may then stand for it."""
@@ -222,35 +227,113 @@ def _trace_distance(i, px, py, ts, enough, ray_t, ray_o, ray_v, ray_dir, seg_fir
             if lb < d:
                 d = lb
         else:
-            for k in range(seg_first[i], seg_first[i] + seg_count[i]):
-                ta = seg_ta[k]
-                tb = seg_tb[k]
-                if not tb > ts:
-                    continue
-                ax = seg_a[k, 0]
-                ay = seg_a[k, 1]
-                bx = seg_b[k, 0]
-                by = seg_b[k, 1]
-                if ta < ts and ta > -np.inf:
-                    f = (ts - ta) / (tb - ta)
-                    ax = ax + f * (bx - ax)
-                    ay = ay + f * (by - ay)
-                e = _seg_dist(px, py, ax, ay, bx, by)
-                if e < d:
-                    d = e
+            f0 = seg_first[i]
+            f1 = f0 + seg_count[i]
+            nc = (seg_count[i] + CHUNK - 1) // CHUNK          # chunks of CHUNK segments
+            ns = (nc + CHUNK - 1) // CHUNK                     # super chunks of CHUNK chunks
+            s0 = ch_first[i]                                   # their boxes: the super chunks', then the chunks'
+            c0 = s0 + ns
+            low = np.inf          # the least box distance of the parts left out for being beyond ``enough``
+            for sc in range(ns):
+                for c in range(sc * CHUNK - 1, min((sc + 1) * CHUNK, nc)):
+                    # c = sc CHUNK - 1 stands for the super chunk's own box, then its chunks
+                    m = s0 + sc if c == sc * CHUNK - 1 else c0 + c
+                    hx = max(ch_lo[m, 0] - px, px - ch_hi[m, 0], 0.0)
+                    hy = max(ch_lo[m, 1] - py, py - ch_hi[m, 1], 0.0)
+                    lc = norm(hx, hy)
+                    # a box farther than the best distance so far (by more than any rounding of the
+                    # distances: 1e-9 m) holds no nearer segment: leaving it out keeps d exactly as is;
+                    # one farther than ``enough``: its box distance, a lower bound above enough, may stand
+                    # for it (as the whole box does above) - d stays exact whenever it is <= enough
+                    if lc > d + 1e-9 or lc > enough:
+                        if lc <= d + 1e-9 and lc < low:
+                            low = lc
+                        if c == sc * CHUNK - 1:
+                            break         # the whole super chunk
+                        continue
+                    if c == sc * CHUNK - 1:
+                        continue          # the super chunk is near: look at its chunks
+                    for k in range(f0 + c * CHUNK, min(f0 + (c + 1) * CHUNK, f1)):
+                        ta = seg_ta[k]
+                        tb = seg_tb[k]
+                        if not tb > ts:
+                            continue
+                        ax = seg_a[k, 0]
+                        ay = seg_a[k, 1]
+                        bx = seg_b[k, 0]
+                        by = seg_b[k, 1]
+                        if ta < ts and ta > -np.inf:
+                            f = (ts - ta) / (tb - ta)
+                            ax = ax + f * (bx - ax)
+                            ay = ay + f * (by - ay)
+                        e = _seg_dist(px, py, ax, ay, bx, by)
+                        if e < d:
+                            d = e
+            if low < d:
+                d = low
     return d
 
 
 @njit(cache=True, fastmath=False)
+def chunk_boxes(seg_first, seg_count, seg_a, seg_b):
+    """The rest phase's second and third broad phases (:func:`_trace_distance`): boxes of every
+    obstacle's segments in chunks of :data:`CHUNK` consecutive segments, and of its chunks in super
+    chunks of ``CHUNK`` chunks. ``ch_first[i]``: the first of obstacle i's boxes in ``ch_lo``,
+    ``ch_hi`` (M, 2) - its super chunks' boxes, then its chunks' - each its segments' end points'
+    extremes (exact: a minimum of copies)."""
+    N = seg_first.shape[0]
+    ch_first = np.zeros(N, np.int64)
+    M = 0
+    for i in range(N):
+        ch_first[i] = M
+        nc = (seg_count[i] + CHUNK - 1) // CHUNK
+        M += nc + (nc + CHUNK - 1) // CHUNK
+    lo = np.empty((M, 2))
+    hi = np.empty((M, 2))
+    for i in range(N):
+        f0 = seg_first[i]
+        f1 = f0 + seg_count[i]
+        nc = (seg_count[i] + CHUNK - 1) // CHUNK
+        ns = (nc + CHUNK - 1) // CHUNK
+        for sc in range(ns):
+            s_ = ch_first[i] + sc
+            lo[s_, 0] = np.inf
+            lo[s_, 1] = np.inf
+            hi[s_, 0] = -np.inf
+            hi[s_, 1] = -np.inf
+        for c in range(nc):
+            m = ch_first[i] + ns + c
+            lx = np.inf
+            ly = np.inf
+            ux = -np.inf
+            uy = -np.inf
+            for k in range(f0 + c * CHUNK, min(f0 + (c + 1) * CHUNK, f1)):
+                lx = min(lx, seg_a[k, 0], seg_b[k, 0])
+                ly = min(ly, seg_a[k, 1], seg_b[k, 1])
+                ux = max(ux, seg_a[k, 0], seg_b[k, 0])
+                uy = max(uy, seg_a[k, 1], seg_b[k, 1])
+            lo[m, 0] = lx
+            lo[m, 1] = ly
+            hi[m, 0] = ux
+            hi[m, 1] = uy
+            s_ = ch_first[i] + c // CHUNK
+            lo[s_, 0] = min(lo[s_, 0], lx)
+            lo[s_, 1] = min(lo[s_, 1], ly)
+            hi[s_, 0] = max(hi[s_, 0], ux)
+            hi[s_, 1] = max(hi[s_, 1], uy)
+    return ch_first, lo, hi
+
+
+@njit(cache=True, fastmath=False)
 def _rest_clearance(px, py, ts, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
-                    seg_ta, seg_tb, seg_a, seg_b):
+                    seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi):
     """min over obstacles of (trace distance after ts) - R_i; a lower bound above the margin may replace it."""
     best = np.inf
     for i in range(R.shape[0]):
         if R[i] == -np.inf:
             continue              # the passive notion: nothing to clear at rest
         c = _trace_distance(i, px, py, ts, R[i] + margin, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
-                            box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b) - R[i]
+                            box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi) - R[i]
         if c < best:
             best = c
     return best
@@ -258,7 +341,7 @@ def _rest_clearance(px, py, ts, R, margin, ray_t, ray_o, ray_v, ray_dir, seg_fir
 
 @njit(cache=True, fastmath=False)
 def _rest_fails(px, py, ts, R, margin, hot, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
-                seg_ta, seg_tb, seg_a, seg_b):
+                seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi):
     """:func:`_rest_clearance` for a verdict: (True, -) as soon as one obstacle's rest clearance is
     ``<= margin`` - trying ``hot[0]`` (the last one that failed) first -, else (False, the clearance)."""
     N = R.shape[0]
@@ -275,7 +358,7 @@ def _rest_fails(px, py, ts, R, margin, hot, ray_t, ray_o, ray_v, ray_dir, seg_fi
         if R[i] == -np.inf:
             continue              # the passive notion: nothing to clear at rest
         c = _trace_distance(i, px, py, ts, R[i] + margin, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
-                            box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b) - R[i]
+                            box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi) - R[i]
         if c <= margin:
             hot[0] = i
             return True, c
@@ -286,13 +369,13 @@ def _rest_fails(px, py, ts, R, margin, hot, ray_t, ray_o, ray_v, ray_dir, seg_fi
 
 @njit(cache=True, fastmath=False)
 def rest_distances(px, py, ts, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
-                   seg_ta, seg_tb, seg_a, seg_b):
+                   seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi):
     """Every obstacle's exact trace distance after ``ts`` from ``p`` (for certificates)."""
     N = ray_t.shape[0]
     out = np.empty(N)
     for i in range(N):
         out[i] = _trace_distance(i, px, py, ts, np.inf, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
-                                 box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+                                 box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi)
     return out
 
 
@@ -615,7 +698,7 @@ def reach(speed, a, dt, vmax, kmax):
 
 @njit(cache=True, fastmath=False)
 def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0, w, R, rho, Rr, has_ws, ws, st,
-                 ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b,
+                 ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi,
                  mem, latest=False):
     """Return (index into order of the first certified maneuver or -1, its clearance, maneuvers evaluated,
     latest failure time) for ``state`` at model time ``t0`` (grid column ``g0``; ``G`` samples from there
@@ -698,7 +781,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
                                            a, dt, m, G, k)
             if fine and (not latest or qp * dt <= best_t):
                 fails, rc = _rest_fails(qx, qy, t0 + qp * dt, Rr, margin, hot_rest, ray_t, ray_o, ray_v, ray_dir,
-                                        seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+                                        seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi)
                 if fails or not min(low, rc) > margin:
                     continue          # fails (with latest: no later than t_stop <= best_t)
                 info[0] = -1
@@ -726,7 +809,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
             return -2, 0.0, oi, -np.inf   # grid too short (caller grows it)
         if status == 0:
             rc = _rest_clearance(px, py, t0 + period * dt, Rr, margin, ray_t, ray_o, ray_v, ray_dir, seg_first,
-                                 seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b)
+                                 seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi)
             if rc < clr:
                 clr = rc
             if clr > margin:
@@ -740,7 +823,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
 
 @njit(cache=True, fastmath=False)
 def check_batch(states, Gs, a, dt, vmax, rad, m, margin, units, order, B, g0, t0, w, R, rho, Rr, has_ws, ws, st,
-                ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b,
+                ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi,
                 mem, out_idx, out_clr, out_n):
     """:func:`check_kernel` for every row of ``states`` ``(C, 4)`` in one call (``Gs[c]``: the samples
     that bound row c's maneuvers), in order, sharing ``mem``: ``out_idx[c]``, ``out_clr[c]``,
@@ -748,7 +831,7 @@ def check_batch(states, Gs, a, dt, vmax, rad, m, margin, units, order, B, g0, t0
     for c in range(states.shape[0]):
         idx, clr, n, late = check_kernel(states[c], a, dt, vmax, rad, m, margin, units, order, B, g0, Gs[c], t0, w,
                                          R, rho, Rr, has_ws, ws, st, ray_t, ray_o, ray_v, ray_dir, seg_first,
-                                         seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, mem, False)
+                                         seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi, mem, False)
         out_idx[c] = idx
         out_clr[c] = clr
         out_n[c] = n
@@ -757,7 +840,7 @@ def check_batch(states, Gs, a, dt, vmax, rad, m, margin, units, order, B, g0, t0
 @njit(cache=True, fastmath=False)
 def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, rad, m, margin, units, order, B,
                      G, w, w1, R, rho, Rr, has_ws, ws, st, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
-                     seg_ta, seg_tb, seg_a, seg_b):
+                     seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi):
     """ICS-AVOID's admissibility test over ``controls`` in their order (docs/contract.md §7): the first ``u``
     (with ``usable[u]``) whose transition bound during ``[0, dt]`` exceeds the margin - or, for a
     resting robot staying at rest, whose exact window clearance ``still[u]`` does - and whose next
@@ -804,7 +887,7 @@ def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, r
         lat = want[c] and status == 0
         idx, clr, n, late = check_kernel(s1, a, dt, vmax, rad, m, margin, units, order, B, m, G, dt, w1, R, rho, Rr, has_ws,
                                          ws, st, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
-                                         seg_ta, seg_tb, seg_a, seg_b, mem, lat)
+                                         seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi, mem, lat)
         if idx == -2:
             return -2, -1, 0.0, 0.0, checked
         if want[c] and status == 0:

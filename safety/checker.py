@@ -420,11 +420,11 @@ class ICSChecker:
                 first[pack.owners], count[pack.owners] = pack.starts, pack.counts
                 lo[pack.owners], hi[pack.owners] = pack.box_lo, pack.box_hi
                 trace = (pack.ray_t, pack.ray_o, pack.ray_v, ray_dir, first, count, lo, hi,
-                         pack.ta, pack.tb, pack.a, pack.b)
+                         pack.ta, pack.tb, pack.a, pack.b, *_kernel.chunk_boxes(first, count, pack.a, pack.b))
             else:
                 z2 = np.zeros((0, 2))
                 zi = np.zeros(0, np.int64)
-                trace = (np.zeros(0), z2, z2, z2, zi, zi, z2, z2, np.zeros(0), np.zeros(0), z2, z2)
+                trace = (np.zeros(0), z2, z2, z2, zi, zi, z2, z2, np.zeros(0), np.zeros(0), z2, z2, zi, z2, z2)
             ws = world.workspace
             wsa = np.array([ws.xmin, ws.ymin, ws.xmax, ws.ymax]) if ws is not None else np.zeros(4)
             from .static import EMPTY_INDEX, static_index
@@ -492,7 +492,7 @@ class ICSChecker:
         B, w, R, rho, Rr, has_ws, wsa, sti, trace = cw
         m = self.substeps
         vmax = -1.0 if robot.v_max is None else robot.v_max
-        # ignores: ``_units`` is set in __post_init__; mypy cannot match ``*trace`` (12 arrays) followed
+        # ignores: ``_units`` is set in __post_init__; mypy cannot match ``*trace`` (15 arrays) followed
         # by more positional arguments against the compiled function's signature
         idx, clr, n, late = _kernel.check_kernel(s, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin, fam._units,  # type: ignore[attr-defined, call-arg]
                                          order, B, at * m, periods * m + 1, at * robot.dt, w, R, rho, Rr, has_ws, wsa, sti, *trace,

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
-from hypothesis import given, strategies as st
+from hypothesis import given, settings, strategies as st
 
 import safety as S
 from safety import strategies as sst
@@ -195,3 +195,36 @@ def test_speed_bounds_from_t0_compiled_equal_each_predictions(world, t0):
     from safety.checker import _speeds_from
     world.centres(np.zeros(1))           # the motion arrays, for the compiled pass
     assert np.array_equal(_speeds_from(world, t0), np.array([o.speed_bound_from(t0) for o in world.obstacles], float))
+
+
+@settings(max_examples=60)
+@given(st.integers(0, 10_000), st.integers(3, 400), st.floats(0.0, 50.0), st.floats(0.0, 20.0))
+def test_compiled_rest_distances_with_chunked_boxes_are_exact(seed, vertices, enough, t0):
+    """The compiled rest-phase distance (T2) with its chunk and super-chunk boxes: exact (against each
+    prediction's own trace_distances) when the distance is at most ``enough``; otherwise a lower
+    bound above ``enough`` - on closed paths of up to 400 edges (many boxes) and sampled traces."""
+    from safety import _kernel
+    rng = np.random.default_rng(seed)
+    obs = []
+    for _ in range(4):
+        ang = np.sort(rng.uniform(0, 2 * np.pi, vertices))
+        rad = rng.uniform(5, 30, vertices)
+        c = rng.uniform(20, 80, 2)
+        pts = c + np.stack([rad * np.cos(ang), rad * np.sin(ang)], 1)
+        obs.append(S.PeriodicPrediction(pts, rng.uniform(0.5, 5.0), 1.0, phase=rng.uniform(0, 10)))
+    t = np.concatenate([[0.0], np.cumsum(rng.uniform(0.05, 0.5, min(vertices, 60)))])
+    steps = rng.uniform(-5.0, 5.0, (len(t) - 1, 2)) * np.diff(t)[:, None]      # below 8 m/s
+    obs.append(S.SampledPrediction(t, rng.uniform(30, 70, 2) + np.vstack([np.zeros(2), np.cumsum(steps, 0)]), 1.0))
+    world = S.WorldModel(obs)
+    chk = S.ICSChecker(S.PointMass(0.5, 3.0, 0.1, 5.0))
+    trace = chk._compiled_world(world, 10)[-1]
+    for p in rng.uniform(0, 100, (20, 2)):
+        exact = _kernel.rest_distances(float(p[0]), float(p[1]), t0, *trace)
+        for i, o in enumerate(obs):
+            ref = float(o.trace_distances(p[None, :], np.array([t0]))[0])
+            assert exact[i] == pytest.approx(ref, abs=1e-9)
+            got = _kernel._trace_distance(i, float(p[0]), float(p[1]), t0, enough, *trace)
+            if ref <= enough:
+                assert got == exact[i]                      # the same arithmetic, nothing left out
+            else:
+                assert enough < got <= ref + 1e-9
