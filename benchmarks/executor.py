@@ -75,7 +75,8 @@ class Execution:
     cluster ``scheduler`` (``tcp://HOST:PORT``, or ``local[:N]`` for a LocalCluster of N processes;
     :func:`proofs.audit.dask_client`). A spec's key in ``wanted`` records its trajectory.
 
-    Use as a context manager; :meth:`outcomes` yields ``(spec, record | Failure)`` as runs finish.
+    :meth:`start` hands the runs out, :meth:`outcomes` yields ``(spec, record | Failure)`` as they
+    finish, :meth:`stop` ends them early, :meth:`close` releases the pool or the cluster.
     """
 
     def __init__(self, todo: list, config: Any, wanted: set[str], workers: int = 2, scheduler: str | None = None):
@@ -93,9 +94,6 @@ class Execution:
         if self.scheduler is not None:
             return "dask"
         return "inline" if self.workers <= 1 or len(self.todo) <= 1 else "pool"
-
-    def __enter__(self) -> "Execution":
-        return self
 
     def start(self) -> None:
         """Hand out the runs (to the pool, or to the cluster: the configuration scattered once). An
@@ -128,9 +126,6 @@ class Execution:
                 self._pool = None
         finally:
             self._stack.close()
-
-    def __exit__(self, *exc) -> None:
-        self.close()
 
     def outcomes(self, stop: "Callable[[], bool] | None" = None, live: Any = None) -> Iterator[tuple[Any, "dict | Failure"]]:
         """``(spec, outcome)`` for every run, as each finishes. ``stop()`` is asked before each run is

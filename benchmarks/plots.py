@@ -15,7 +15,7 @@ import numpy as np
 
 from safety import ICSChecker
 
-from .report import PAPER, _group, _tf, _tf_text, interval
+from .report import CELL, PAPER, _group, _tf, _tf_text, interval
 from .scenario import Scenario, world_model
 
 __all__ = ["plot_all", "available", "remove_plots", "PLOT_FILES", "AXIS_PLOTS", "animate", "collisions_vs_axis", "crowd_plot_all", "remove_crowd_plots",
@@ -229,7 +229,7 @@ def collisions_vs_axis(records: list[dict], axis: str, path: Path, config: dict)
     def val(r: dict):
         v = tuple(r.get(f, config.get(f)) for f in fields)
         return v if len(v) > 1 else v[0]
-    others = [f for f in ("robot_model", "obstacles", "speed_min", "speed_max") if f not in fields]
+    others = [f for f in CELL if f not in fields]
     first = {f: records[0].get(f, config.get(f)) for f in others}
     recs = [r for r in records if all(r.get(f, config.get(f)) == v for f, v in first.items())]
     values = sorted({val(r) for r in recs}, key=lambda v: (str(type(v)), v))

@@ -316,7 +316,8 @@ INDOOR_WHAT = ("The robot (radius 0.3 m, a_max 2 m/s^2, v_max 1.5 m/s; robot_mod
 PAPER_SETTINGS = {"size": 100.0, "obstacles": 23, "control_points": 10, "speed_min": 1.0, "speed_max": 10.0,
                   "obstacle_radius": 1.0, "robot_radius": 0.5, "a_max": 3.0, "v_max": 5.0, "dt": 0.1,
                   "duration": 120.0, "robot_model": "point"}
-#: the grid's axes (``--robot``, ``--obstacles``, ``--speed``): a record's cell
+#: the grid's axes (``--robot``, ``--obstacles``, ``--speed``): a record's cell - the parameters every record of
+#: the paper and indoor scenarios carries (:data:`benchmarks.runner.AXIS_FIELDS`)
 CELL = ("robot_model", "obstacles", "speed_min", "speed_max")
 
 

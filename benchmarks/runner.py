@@ -33,6 +33,7 @@ from safety.errors import InvalidInputError
 from typing import TYPE_CHECKING
 
 from .crowd import CROWD_FIELDS
+from .report import CELL
 from .scenario import BenchmarkConfig, make_scenario
 from .simulate import simulate
 from .user import is_user_spec, spec_filename, user_scheme
@@ -44,7 +45,7 @@ __all__ = ["RunSpec", "CrowdSpec", "make_scheme", "scenario_of", "run_grid", "wr
            "FIELDS", "CROWD_CSV_FIELDS", "CROWD_EXTRA_FIELDS", "Interrupted",
            "provenance", "AXES", "AXIS_FIELDS"]
 
-FIELDS = ["scheme", "t_f", "seed", "robot_model", "obstacles", "speed_min", "speed_max", "duration", "collisions", "obstacle_collisions", "wall_collisions",
+FIELDS = ["scheme", "t_f", "seed", *CELL, "duration", "collisions", "obstacle_collisions", "wall_collisions",
           "goals_reached", "distance", "steps", "no_admissible_steps", "decision_ms_median", "decision_ms_p99"]
 
 
@@ -65,7 +66,7 @@ def _num(v: float) -> str:
 #: configuration fields a run may set for itself, and the tag each puts in a run's key
 AXES = {"obstacles": "n", "speed_min": "vmin", "speed_max": "vmax", "robot_model": ""}
 #: the parameters every record carries (their values for that run), beyond the simulator's fields
-AXIS_FIELDS = ["robot_model", "obstacles", "speed_min", "speed_max"]
+AXIS_FIELDS = list(CELL)
 
 
 @dataclass(frozen=True)
