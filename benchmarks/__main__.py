@@ -59,8 +59,9 @@ QUICK = {"runs": 1, "duration": 10.0, "tf": [1.0, 5.0], "out": Path("results") /
 FULL = {"runs": 5, "duration": 120.0, "tf": [1.0, 3.0, 5.0], "out": Path("results"), "schemes": list(SCHEME_NAMES)}
 #: the crowd's defaults (docs/contract.md §15); the growth's reason is GROWTH_WHY
 CROWD = {"runs": 5, "duration": 120.0, "tf": [0.0], "out": Path("results") / "crowd",
-         "schemes": list(CROWD_SCHEME_NAMES), "notion": list(NOTIONS), "growth": 0.5, "max_radius_extra": 0.5}
-CROWD_ONLY = ("data", "notion", "growth", "max_radius_extra")   # options refused with --scenario paper/indoor
+         "schemes": list(CROWD_SCHEME_NAMES), "notion": list(NOTIONS), "growth": 0.5, "max_radius_extra": 0.5,
+         "route": crowd.ROUTES[0]}
+CROWD_ONLY = ("data", "notion", "growth", "max_radius_extra", "route")   # options refused with --scenario paper/indoor
 GRID_ONLY = ("robot", "obstacles", "speed")                        # options refused with --scenario crowd
 #: the robot models of ``--robot`` (paper scenario; docs/choices.md "Robot models")
 ROBOTS = ("point", "unicycle", "car")
@@ -109,8 +110,12 @@ EPILOG += "\n" + textwrap.fill(
                   f"{GROWTH_WHY}. --max-radius-extra M (0..{MAX_RADIUS_EXTRA:g} m, default 0.5): under the ics "
                   "notion (and for TVDW and NLVO) the radius is capped at 0.3 + M (an uncapped disk swallows every "
                   "place to rest); passive runs are uncapped.", 96) + "\n" + \
+    textwrap.fill(f"--route standing (default): each period the schemes steer to the point {crowd.ROUTE_LOOKAHEAD:g} m "
+                  "along the shortest route around the people standing then (the robot's own planner; the baseline "
+                  "goes straight); --route straight: to the goal itself. Why: people stand for minutes on the line "
+                  "between zara02's goals, where a local scheme waits in front of them.", 96) + "\n" + \
     textwrap.fill("A crowd run is fixed by (data file, scheme, notion, t_F, seed); the settings of its folder are "
-                  "--duration, --growth and --max-radius-extra. --quick is for the paper scenario (a short crowd "
+                  "--duration, --growth, --max-radius-extra and --route. --quick is for the paper scenario (a short crowd "
                   "run: --runs 1 --duration 10). Plots: scene_<scene>.png (one run per scene: ICS-AVOID passive "
                   "if run, the first t_F and seed) and collisions_per_scheme.png.", 96) + "\n"
 
@@ -201,6 +206,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--max-radius-extra", type=_bounded(float, 0.0, MAX_RADIUS_EXTRA,
                                                        f"an extra radius from 0 to {MAX_RADIUS_EXTRA:g} m"),
                    help="crowd: the ics notion's cap on a grown disk = person radius + M (default 0.5 m)")
+    p.add_argument("--route", choices=crowd.ROUTES,
+                   help="crowd: steer along the route around standing people (standing, default) or straight at "
+                        "the goal (straight)")
     return p
 
 
@@ -516,6 +524,7 @@ def _crowd_config(a: argparse.Namespace) -> dict:
     """The settings a crowd folder's runs share (a folder of other settings is refused)."""
     r = crowd.crowd_robot()
     return {"scenario": "crowd", "duration": a.duration, "growth": a.growth, "max_radius_extra": a.max_radius_extra,
+            "route": a.route,
             "robot": {"radius": r.radius, "a_max": r.a_max, "v_max": r.v_max, "dt": r.dt},
             "person_radius": crowd.PERSON_RADIUS, "velocity_window": crowd.VELOCITY_WINDOW,
             "goal_tolerance": crowd.GOAL_TOLERANCE, "nlvo_horizon": crowd.NLVO_HORIZON}
@@ -544,7 +553,7 @@ def _main_crowd(p: argparse.ArgumentParser, a: argparse.Namespace) -> int:
     def spec(s: dict, scheme: str, notion: str | None, t_f: float, seed: int) -> CrowdSpec:
         capped = a.growth > 0.0 and notion != "passive"
         return CrowdSpec(s["scene"], s["path"], s["sha256"], scheme, notion, t_f, seed, a.duration, a.growth,
-                         crowd.PERSON_RADIUS + a.max_radius_extra if capped else None, a.max_radius_extra)
+                         crowd.PERSON_RADIUS + a.max_radius_extra if capped else None, a.max_radius_extra, a.route)
 
     specs = [spec(s, sc, n, t, a.seed + i) for s in scenes for sc, n in variants for t in a.tf for i in range(a.runs)]
     shown = next((v for v in (("ICS-AVOID", "passive"), ("ICS-AVOID", "ics")) if v in variants), variants[0])

@@ -56,6 +56,17 @@ Choices (each a module constant, and docs/contract.md §15 for the rest):
   (else the least dwelt): zara02 has people standing on its 10% quantile (one for ~100 s), and a
   goal under a standing person cannot be reached without contact. A goal within :data:`GOAL_TOLERANCE` = 0.5 m of the robot's centre at the
   end of a period is reached and the other one becomes the goal.
+- **Route** (:func:`route`, ``route="standing"``, the default): the schemes are local - each steers to
+  one point with the shared objective - and people stand for minutes on the line between the goals
+  (zara02: a group of 2-6 in its middle), where a local scheme waits in front of them for ever (with
+  the straight line ICS-AVOID passive reached 1-13 goals in 120 s in zara02 where the baseline reached
+  29, standing still beside two people for 100 s). A deployed robot has a planner above its
+  collision avoidance; so does this task: each period the schemes get the waypoint
+  :data:`ROUTE_LOOKAHEAD` = 1 m along the shortest grid route around the people standing then
+  (tracker velocity below :data:`WALKING_SPEED`), keeping :data:`ROUTE_BLOCK` = 0.9 m between centres
+  (r_A + r_person + 0.3 m); walking people are left to the schemes. The route knows only the past
+  (what the robot's own tracker has), for every ``t_F``. ``route="straight"`` steers to the goal
+  itself (the task before this choice); the baseline always goes straight.
 - **Episode** (:func:`run_episode`): the robot :func:`crowd_robot` (``PointMass(0.3, a_max=2.0,
   dt=0.1, v_max=1.5)``) starts at rest at the first goal. The run's seed draws (RNG
   ``numpy.random.default_rng([SEED_SALT, seed])``) which goal is first and the start time, a whole
@@ -88,7 +99,8 @@ Choices (each a module constant, and docs/contract.md §15 for the rest):
   NLVO (straight-line check, not the transition's parabola) and the baseline (checks nothing) it
   is only informative.
 - **Path length** of a period: the exact arc length of the quadratic piece (closed form).
-  **Decision time**: model building plus ``decide``, wall clock.
+  **Decision time**: model building plus ``decide``, wall clock; the route's time is apart
+  (``route_ms_median``).
 
 The record (:data:`CROWD_FIELDS`, one flat dict per run): ``scheme``, ``scenario`` ("crowd"),
 ``data`` (file name), ``t_f`` (a number, or "inf"), ``notion``, ``growth``, ``max_radius`` (None:
@@ -100,7 +112,9 @@ unbounded), ``seed``, ``start_time`` [s of the recording], ``duration`` [s], ``s
 none); ``distance`` [m]; ``no_admissible_steps`` (``Decision.admissible`` False); ``min_distance``
 [m] the smallest robot-person *clearance* ``|p - b| - r_A - r_person`` over the run (negative: a
 contact; None if nobody was ever near); ``people_mean`` / ``people_max`` (people in the models);
-``decision_ms_median`` / ``decision_ms_p99``. ``CrowdRun.events`` lists each contact episode.
+``decision_ms_median`` / ``decision_ms_p99``; ``route`` ("standing" or "straight") and
+``route_ms_median`` (the route's time per period, None when straight). ``CrowdRun.events`` lists
+each contact episode.
 """
 
 from __future__ import annotations
@@ -134,10 +148,11 @@ __all__ = [
     "FRAME_RATE", "PERSON_RADIUS", "VELOCITY_WINDOW", "GOAL_TOLERANCE", "GOAL_QUANTILES", "GOAL_BAND",
     "WALKING_SPEED", "DWELL_RADIUS", "DWELL_MAX",
     "START_CLEARANCE", "NLVO_HORIZON", "VIOLATION_TOL", "KNOT_MERGE", "DURATION", "SEED_SALT",
-    "DATA_DIR", "SCENES", "CROWD_FIELDS", "BASELINE",
+    "DATA_DIR", "SCENES", "CROWD_FIELDS", "BASELINE", "ROUTES", "ROUTE_CELL", "ROUTE_BLOCK", "ROUTE_BORDER",
+    "ROUTE_PENALTY", "ROUTE_LOOKAHEAD",
     "Recording", "Shuttle", "CrowdRun", "NoAvoidance",
     "load_obsmat", "load_scene", "scene_path", "crowd_robot", "crowd_model", "shuttle_goals",
-    "make_crowd_scheme", "run_episode", "run_crowd",
+    "make_crowd_scheme", "run_episode", "run_crowd", "standing_people", "route", "route_waypoint",
 ]
 
 FRAME_RATE = 25.0          # frames per second of the UCY / ETH recordings (time = frame / 25)
@@ -156,6 +171,12 @@ KNOT_MERGE = 1e-9          # s, a sample this close to a cut time is the cut (no
 DURATION = 120.0           # s, one run (or until the recording ends)
 SEED_SALT = 15_2007        # RNG: default_rng([SEED_SALT, seed]) (docs/contract.md §15; "Crowds by Example", 2007)
 BASELINE = "BASELINE"      # the no-avoidance baseline's scheme name
+ROUTES = ("standing", "straight")  # the task's routes: around standing people (default), or the straight line
+ROUTE_CELL = 0.1           # m, the route grid's cell
+ROUTE_BLOCK = 0.9          # m, r_A + r_person + 0.3: the route keeps a robot's centre this far from a standing person
+ROUTE_BORDER = 3.0         # m, the grid covers the robot's and the goal's box grown by this
+ROUTE_PENALTY = 50.0       # cost factor of a blocked cell (a route exists from inside one, and leaves it at once)
+ROUTE_LOOKAHEAD = 1.0      # m, the waypoint: this far along the route (or the goal)
 
 MAX_RECORDING_TIME = 1e6   # s, |frame| / 25 at most (11.6 days): keeps 1e-9 s time arithmetic exact enough
 MAX_FILE_BYTES = 1 << 30   # 1 GiB of (decompressed) text at most
@@ -173,7 +194,7 @@ CROWD_FIELDS = [
     "active_collisions_unseen", "passive_collisions_seen", "passive_collisions_unseen", "collisions_with_unseen",
     "collisions_admissible_no_violation", "model_violations", "goals_reached", "time_per_goal", "path_per_goal",
     "distance", "no_admissible_steps", "min_distance", "people_mean", "people_max",
-    "decision_ms_median", "decision_ms_p99",
+    "decision_ms_median", "decision_ms_p99", "route", "route_ms_median",
 ]
 
 
@@ -620,6 +641,100 @@ def shuttle_goals(recording: Recording) -> Shuttle:
 
 
 # --------------------------------------------------------------------------------------------
+# the route: around standing people
+
+def standing_people(recording: Recording, t: float) -> np.ndarray:
+    """Where the people who stand at ``t`` are, shape (n, 2) [m]: those present whose tracker velocity
+    (:data:`VELOCITY_WINDOW` of the past, as the ``t_F = 0`` model) is below :data:`WALKING_SPEED`
+    (a person seen for less than the window counts as standing). Only the past is read, whatever the
+    scheme's ``t_F``: the route is what a robot's own planner could know. No validation."""
+    out = []
+    for i in recording.present(t):
+        ts, ps = recording.times[i], recording.positions[i]
+        now = _point(ts, ps, t)[0]
+        v = _tracked_velocity(ts, ps, float(recording.first[i]), t, now)
+        if math.hypot(float(v[0]), float(v[1])) < WALKING_SPEED:
+            out.append(now)
+    return np.array(out, dtype=float).reshape(-1, 2)
+
+
+def _segment_blocked(standing: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether the segment ``a b`` passes within :data:`ROUTE_BLOCK` of a standing person (exact)."""
+    if not len(standing):
+        return False
+    d = b - a
+    dd = float(d @ d)
+    w = standing - a[None, :]
+    lam = np.clip(w @ d / dd, 0.0, 1.0) if dd > 0.0 else np.zeros(len(standing))
+    gap = w - lam[:, None] * d[None, :]
+    return bool((np.hypot(gap[:, 0], gap[:, 1]) < ROUTE_BLOCK).any())
+
+
+def route(standing: np.ndarray, p: ArrayLike, goal: ArrayLike) -> np.ndarray:
+    """The task's route from ``p`` to ``goal`` [m] around standing people (``standing``, shape (n, 2):
+    :func:`standing_people`), as points ``[p, ..., goal]``, shape (k, 2).
+
+    The straight segment when it keeps :data:`ROUTE_BLOCK` from everyone; else the shortest path on
+    an 8-connected grid of :data:`ROUTE_CELL` cells over the box of ``p`` and ``goal`` grown by
+    :data:`ROUTE_BORDER`, an edge costing its length times the mean of its two cells' factors (1, or
+    :data:`ROUTE_PENALTY` for a cell within ``ROUTE_BLOCK`` of a standing person: a route exists
+    even from inside that region, and leaves it by the shortest way). Dijkstra from the goal's cell
+    (scipy.sparse.csgraph); the route is ``p``, the cells from ``p``'s cell's successor to the goal's,
+    and ``goal``. A grid path is at most ``1 / cos(22.5 deg) = 1.082`` times the shortest path in the
+    plane, plus a cell at each end. No validation."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+    p = np.asarray(p, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    if not _segment_blocked(standing, p, goal):
+        return np.array([p, goal])
+    lo = np.minimum(p, goal) - ROUTE_BORDER
+    hi = np.maximum(p, goal) + ROUTE_BORDER
+    nx, ny = (int(math.ceil(float(x) / ROUTE_CELL)) + 1 for x in hi - lo)
+    xs = lo[0] + ROUTE_CELL * np.arange(nx)
+    ys = lo[1] + ROUTE_CELL * np.arange(ny)
+    near = standing[np.all((standing >= lo - ROUTE_BLOCK) & (standing <= hi + ROUTE_BLOCK), axis=1)]
+    dx = xs[None, :, None] - near[:, 0, None, None]
+    dy = ys[None, None, :] - near[:, 1, None, None]
+    blocked = ((dx * dx + dy * dy) < ROUTE_BLOCK ** 2).any(axis=0) if len(near) else np.zeros((nx, ny), bool)
+    factor = np.where(blocked, ROUTE_PENALTY, 1.0)
+    ids = np.arange(nx * ny).reshape(nx, ny)
+    rows, cols, weights = [], [], []
+    for ex, ey in ((1, 0), (0, 1), (1, 1), (1, -1)):
+        ya, yb = (slice(0, ny - ey), slice(ey, ny)) if ey >= 0 else (slice(-ey, ny), slice(0, ny + ey))
+        a, b = ids[0:nx - ex, ya], ids[ex:nx, yb]
+        fa, fb = factor[0:nx - ex, ya], factor[ex:nx, yb]
+        rows.append(a.ravel())
+        cols.append(b.ravel())
+        weights.append((ROUTE_CELL * math.hypot(ex, ey) * 0.5 * (fa + fb)).ravel())
+    graph = csr_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(nx * ny,) * 2)
+    cell = lambda q: int(ids[tuple(np.clip(np.rint((q - lo) / ROUTE_CELL).astype(int), 0, [nx - 1, ny - 1]))])
+    start, end = cell(p), cell(goal)
+    _, pred = dijkstra(graph, directed=False, indices=end, return_predecessors=True)
+    out = [p]
+    node = start
+    while node != end:
+        node = int(pred[node])
+        if node < 0:                    # pragma: no cover - the grid is connected
+            break
+        out.append(np.array([xs[node // ny], ys[node % ny]]))
+    out.append(goal)
+    return np.array(out)
+
+
+def route_waypoint(standing: np.ndarray, p: ArrayLike, goal: ArrayLike) -> np.ndarray:
+    """The point the schemes steer to [m]: the first point of :func:`route` at least
+    :data:`ROUTE_LOOKAHEAD` along it from ``p`` (the goal when the route is shorter or straight).
+    No validation."""
+    path = route(standing, p, goal)
+    if len(path) == 2:
+        return path[1]
+    run = np.cumsum(np.hypot(*np.diff(path, axis=0).T))
+    k = int(np.searchsorted(run, ROUTE_LOOKAHEAD))
+    return path[min(k + 1, len(path) - 1)]
+
+
+# --------------------------------------------------------------------------------------------
 # schemes
 
 class NoAvoidance(Scheme):
@@ -778,7 +893,7 @@ def _period(rec: Recording, s: np.ndarray, u: np.ndarray, t: float, dt: float, R
 def run_episode(recording: Recording, scheme: str | Callable = "ICS-AVOID", t_f: float = 0.0, seed: int = 0, *,
                 duration: float = DURATION, notion: str = "ics", growth: float = 0.0,
                 max_radius: float | None = None, robot: PointMass | None = None,
-                goals: Any = None, record_trajectory: bool = False) -> CrowdRun:
+                goals: Any = None, route: str = "standing", record_trajectory: bool = False) -> CrowdRun:
     """One crowd run (docs/contract.md §15): the robot shuttles between :func:`shuttle_goals` for
     ``duration`` seconds from a start time drawn by ``seed`` (or until the recording ends), deciding
     each period with ``scheme`` (a name, :data:`BASELINE` or a factory; :func:`make_crowd_scheme`) on
@@ -799,6 +914,8 @@ def run_episode(recording: Recording, scheme: str | Callable = "ICS-AVOID", t_f:
     if isinstance(duration, bool) or not isinstance(duration, (int, float, np.integer, np.floating)) \
             or not (0.0 < float(duration) <= LIM.MAX_TIME * 10):
         raise InvalidInputError("duration", duration, "a duration > 0 [s]")
+    if route not in ROUTES:
+        raise InvalidInputError("route", route, " or ".join(map(repr, ROUTES)))
     robot = crowd_robot() if robot is None else robot
     if not isinstance(robot, PointMass):
         raise InvalidInputError("robot", robot, "a PointMass")
@@ -814,6 +931,8 @@ def run_episode(recording: Recording, scheme: str | Callable = "ICS-AVOID", t_f:
         if goals.shape != (2, 2) or not np.all(np.abs(goals) <= LIM.MAX_COORDINATE):
             raise InvalidInputError("goals", goals.tolist(), "two points ((x, y), (x, y)) within the valid range")
     sch = make_crowd_scheme(scheme, robot, t_f, notion)
+    if isinstance(sch, NoAvoidance):
+        route = "straight"
 
     rng = np.random.default_rng([SEED_SALT, int(seed)])
     g = int(rng.integers(2))
@@ -844,6 +963,7 @@ def run_episode(recording: Recording, scheme: str | Callable = "ICS-AVOID", t_f:
     dist = leg_t = leg_len = 0.0
     legs: list[tuple[float, float]] = []
     times_ms: list[float] = []
+    route_ms: list[float] = []
     people: list[int] = []
     min_clear = math.inf
     events: list[dict] = []
@@ -851,9 +971,14 @@ def run_episode(recording: Recording, scheme: str | Callable = "ICS-AVOID", t_f:
     for k in range(steps):
         t = (k0 + k) * dt
         goal = goals[goal_i]
+        aim = goal
+        if route == "standing":
+            c0 = time.perf_counter()
+            aim = route_waypoint(standing_people(recording, t), s[:2], goal)
+            route_ms.append((time.perf_counter() - c0) * 1e3)
         c0 = time.perf_counter()
         model, idx = _build_model(recording, t, t_f, growth, max_radius, None, PERSON_RADIUS)
-        dec = sch.decide(s, goal, model)
+        dec = sch.decide(s, aim, model)
         times_ms.append((time.perf_counter() - c0) * 1e3)
         people.append(len(idx))
         u = np.asarray(dec.control, dtype=float)
@@ -928,6 +1053,8 @@ def run_episode(recording: Recording, scheme: str | Callable = "ICS-AVOID", t_f:
         "people_max": int(max(people)),
         "decision_ms_median": float(np.median(ms)),
         "decision_ms_p99": float(np.percentile(ms, 99)),
+        "route": route,
+        "route_ms_median": float(np.median(route_ms)) if route_ms else None,
     }
     assert list(rec) == CROWD_FIELDS
     return CrowdRun(rec, events, traj)

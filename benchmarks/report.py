@@ -477,6 +477,13 @@ def crowd_report(records: list[dict], settings: dict) -> str:
                   f"disks, NLVO inflates each disk to its radius at its horizon); the baseline ignores the model.")
     else:
         growth = "Disks do not grow (--growth 0): each person is a disk of their radius around the prediction."
+    if c.get("route", "straight") == "standing":
+        route = ("Route (--route standing): each period the schemes steer to the point 1 m along the shortest route "
+                 "around the people standing then (tracker speed below 0.3 m/s; 0.9 m kept between centres), as a "
+                 "robot's own planner would give it; walking people are left to the schemes; the baseline goes "
+                 "straight. Goals are judged at the goals themselves.")
+    else:
+        route = "Route (--route straight): every scheme steers straight at the goal."
     parts = [
         "# Recorded crowds (docs/contract.md §15)",
         f"Robot: point mass, radius {rb['radius']:g} m, a_max {rb['a_max']:g} m/s^2, v_max {rb['v_max']:g} m/s, "
@@ -487,6 +494,7 @@ def crowd_report(records: list[dict], settings: dict) -> str:
         f"(0: what a tracker knows - the current position and the velocity over the last "
         f"{c['velocity_window']:g} s; t_F > 0: the recorded future up to t + t_F, then the linear tail).",
         growth,
+        route,
         "Notions (docs/contract.md §12.2), ICS-AVOID only: ics - every next state has a braking maneuver that "
         "never collides; passive - one that is collision-free until the robot is at rest.",
         "## Data",

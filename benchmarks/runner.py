@@ -167,7 +167,8 @@ class CrowdSpec:
     ``scene``, content hash ``sha256``) with knowledge horizon ``t_f`` (0: the tracker), ``seed``
     (start time and first goal), ``duration``; the disks grow at ``growth`` m/s up to ``max_radius``
     (None: uncapped). ``notion`` is ICS-AVOID's (``"ics"`` or ``"passive"``), None for the other
-    schemes, which take none; ``max_radius_extra`` is the folder's setting, kept in the record."""
+    schemes, which take none; ``max_radius_extra`` is the folder's setting, kept in the record; ``route``
+    the task's route (:data:`benchmarks.crowd.ROUTES`)."""
 
     scene: str
     path: str
@@ -180,6 +181,7 @@ class CrowdSpec:
     growth: float
     max_radius: float | None
     max_radius_extra: float
+    route: str = "standing"
 
     @property
     def variant(self) -> str:
@@ -207,7 +209,7 @@ class CrowdSpec:
             _WARM.add(warm)
         run = crowd.run_episode(recording, self.scheme, self.t_f, self.seed, duration=self.duration,
                                 notion=self.notion or "ics", growth=self.growth, max_radius=self.max_radius,
-                                record_trajectory=record_trajectory)
+                                route=self.route, record_trajectory=record_trajectory)
         rec = run.record()
         rec["notion"] = self.notion
         rec.update({"scene": self.scene, "data_sha256": self.sha256, "max_radius_extra": self.max_radius_extra,

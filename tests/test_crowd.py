@@ -443,7 +443,7 @@ def test_short_episode_returns_every_field(scheme):
     assert rec.start <= r["start_time"] <= rec.end - 8.0
     # the same seed, the same run; another seed, another start
     again = C.run_episode(rec, scheme, 0.0, 3, duration=8.0).record()
-    timing = ("decision_ms_median", "decision_ms_p99")
+    timing = ("decision_ms_median", "decision_ms_p99", "route_ms_median")
     assert {k: v for k, v in again.items() if k not in timing} == {k: v for k, v in r.items() if k not in timing}
     assert C.run_episode(rec, scheme, 0.0, 4, duration=2.0).record()["start_time"] != r["start_time"]
     # from a path, as the CLI will call it
@@ -525,3 +525,86 @@ def test_schemes_by_name_and_bad_arguments():
         args = {"seed": 0, "t_f": 0.0, **kw}
         with pytest.raises(InvalidInputError):
             C.run_episode(rec, C.BASELINE, args.pop("t_f"), args.pop("seed"), **args)
+
+
+# -- the route around standing people ----------------------------------------------------------
+
+def test_route_is_straight_when_nobody_stands_in_the_way():
+    p, g = np.array([-3.0, 0.0]), np.array([3.0, 0.0])
+    assert np.array_equal(C.route(np.zeros((0, 2)), p, g), [p, g])
+    aside = np.array([[0.0, C.ROUTE_BLOCK + 1e-6]])              # just clear of the segment
+    assert np.array_equal(C.route(aside, p, g), [p, g])
+    assert np.array_equal(C.route_waypoint(aside, p, g), g)
+    behind = np.array([[3.0 + C.ROUTE_BLOCK + 1e-6, 0.0]])        # beyond the goal, on the line
+    assert np.array_equal(C.route(behind, p, g), [p, g])
+
+
+@pytest.mark.parametrize("d", [1.5, 3.0, 4.5])
+def test_route_around_one_person_is_near_the_shortest_path(d):
+    """Closed form: from p to g, both at distance d from a disk of radius B on their midpoint, the
+    shortest path is tangent - arc - tangent, 2 sqrt(d^2 - B^2) + B (pi - 2 acos(B / d)); the grid's
+    8-connected route is at least that (less the cells it may cut) and at most 1 / cos(22.5 deg) of it
+    plus a cell at each end. It keeps B (less a cell's half-diagonal) from the person and goes round one side."""
+    B, h = C.ROUTE_BLOCK, C.ROUTE_CELL
+    p, g = np.array([-d, 0.0]), np.array([d, 0.0])
+    path = C.route(np.array([[0.0, 0.0]]), p, g)
+    assert np.array_equal(path[0], p) and np.array_equal(path[-1], g)
+    length = float(np.hypot(*np.diff(path, axis=0).T).sum())
+    shortest = 2 * math.sqrt(d * d - B * B) + B * (math.pi - 2 * math.acos(B / d))
+    assert shortest - 2 * h <= length <= shortest / math.cos(math.pi / 8) + 2 * h, (length, shortest)
+    assert np.hypot(*path[1:-1].T).min() >= B - h * math.sqrt(2) / 2
+    side = np.sign(path[1:-1, 1][np.abs(path[1:-1, 1]) > h])
+    assert len(side) and (side == side[0]).all()
+    w = C.route_waypoint(np.array([[0.0, 0.0]]), p, g)
+    along = np.hypot(*np.diff(path, axis=0).T).cumsum()
+    k = next(i for i, x in enumerate(along) if x >= C.ROUTE_LOOKAHEAD)
+    assert np.array_equal(w, path[k + 1]) and abs(w[1]) > 0.0
+
+
+def test_route_through_a_wall_of_standing_people_goes_round_its_end():
+    wall = np.array([[0.0, y] for y in np.arange(-2.0, 2.01, 0.5)])   # standing shoulder to shoulder, x = 0
+    path = C.route(wall, [-2.0, 0.0], [2.0, 0.0])
+    gaps = np.hypot(path[1:-1, None, 0] - wall[None, :, 0], path[1:-1, None, 1] - wall[None, :, 1]).min(axis=1)
+    assert gaps.min() >= C.ROUTE_BLOCK - C.ROUTE_CELL
+    crossing = path[np.argmin(np.abs(path[:, 0]))]
+    assert abs(crossing[1]) >= 2.0 + C.ROUTE_BLOCK - C.ROUTE_CELL     # past the wall's end
+
+
+def test_route_from_inside_the_blocked_region_leaves_it_first():
+    person = np.array([[0.0, 0.0]])
+    path = C.route(person, [0.3, 0.0], [5.0, 0.0])
+    r = np.hypot(*path.T)
+    out = int(np.argmax(r >= C.ROUTE_BLOCK))
+    assert out > 0 and (np.diff(r[:out + 1]) > 0).all()            # straight out, then on
+    assert (r[out:] >= C.ROUTE_BLOCK - C.ROUTE_CELL).all()
+
+
+def test_standing_people_are_the_slow_ones_seen_from_the_past(tmp_path):
+    # person 1 stands at (0, 0); person 2 walks at 1 m/s along y = 3; person 3 stands, then walks from 10 s
+    rows = [(25 * k / 5, 1, 0.0, 0.0) for k in range(0, 101)]
+    rows += [(25 * k / 5, 2, -5.0 + k / 5, 3.0) for k in range(0, 101)]
+    rows += [(25 * k / 5, 3, 4.0 + max(0.0, k / 5 - 10.0), -2.0) for k in range(0, 101)]
+    rec = C.load_obsmat(write(tmp_path, "s.txt", sorted(rows)))
+    assert np.allclose(C.standing_people(rec, 5.0), [[0.0, 0.0], [4.0, -2.0]])
+    assert np.allclose(C.standing_people(rec, 10.0), [[0.0, 0.0], [4.0, -2.0]])   # 3 starts now: not yet seen
+    assert np.allclose(C.standing_people(rec, 15.0), [[0.0, 0.0]])
+
+
+def test_the_route_gets_a_local_scheme_past_people_standing_between_the_goals(tmp_path):
+    """Two people stand for the whole recording on the line between the goals: steering straight at
+    the goal, ICS-AVOID passive stops in front of them and reaches nothing; along the route it shuttles
+    (and the records say which route; the baseline always goes straight)."""
+    goals = ((-4.0, 0.0), (4.0, 0.0))
+    rows = [(25 * k / 5, i, 0.0, y) for k in range(0, 301) for i, y in ((1, -0.35), (2, 0.35))]
+    rec = C.load_obsmat(write(tmp_path, "wall.txt", sorted(rows)))
+    kw = dict(duration=40.0, goals=goals, notion="passive", growth=0.5)
+    straight = C.run_episode(rec, "ICS-AVOID", 0.0, 0, route="straight", **kw).record()
+    routed = C.run_episode(rec, "ICS-AVOID", 0.0, 0, **kw).record()
+    assert straight["route"] == "straight" and straight["route_ms_median"] is None
+    assert routed["route"] == "standing" and routed["route_ms_median"] > 0
+    assert straight["goals_reached"] == 0 and straight["collisions"] == 0
+    assert routed["goals_reached"] >= 4 and routed["collisions"] == 0 and routed["no_admissible_steps"] == 0
+    base = C.run_episode(rec, C.BASELINE, 0.0, 0, duration=40.0, goals=goals).record()
+    assert base["route"] == "straight" and base["active_collisions"] >= 1
+    with pytest.raises(InvalidInputError, match="route"):
+        C.run_episode(rec, "ICS-AVOID", 0.0, 0, route="planner", **kw)

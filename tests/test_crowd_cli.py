@@ -150,6 +150,7 @@ BAD = [
     (["--growth", "nan"], "--growth"),
     (["--max-radius-extra", "-0.1"], "--max-radius-extra"),
     (["--notion", "optimistic"], "--notion"),
+    (["--route", "planner"], "--route"),
     (["--tf", "0.05"], "--tf"),
     (["--quick"], "--quick"),
     (["--data", "missing"], "--data"),
@@ -177,7 +178,7 @@ def test_a_bad_value_is_a_one_line_error_with_exit_status_2(tmp_path, capsys, ba
 @pytest.mark.parametrize("bad,option", [
     (["--data", "x.txt"], "--data"), (["--notion", "passive"], "--notion"), (["--growth", "0.5"], "--growth"),
     (["--max-radius-extra", "1"], "--max-radius-extra"), (["--schemes", "BASELINE"], "--schemes"),
-    (["--tf", "0"], "--tf"),
+    (["--tf", "0"], "--tf"), (["--route", "straight"], "--route"),
 ], ids=lambda x: " ".join(x) if isinstance(x, list) else x)
 def test_crowd_options_with_the_paper_scenario_are_refused(tmp_path, capsys, bad, option):
     with pytest.raises(SystemExit) as e:
@@ -228,6 +229,13 @@ def test_a_second_invocation_resumes_and_refuses_other_settings(tmp_path, monkey
         main(args + ["--growth", "0.2"])
     assert e.value.code == 2
     assert "growth: 0.5 there, 0.2 now" in _error_line(capsys.readouterr().err)
+    assert (out / "config.json").read_text() == before
+    # another route too: the records say which route made them
+    assert {r["route"] for r in first} == {"standing", "straight"}          # ICS-AVOID routed, the baseline straight
+    with pytest.raises(SystemExit) as e:
+        main(args + ["--route", "straight"])
+    assert e.value.code == 2
+    assert "route: standing there, straight now" in _error_line(capsys.readouterr().err)
     assert (out / "config.json").read_text() == before
     # a paper sweep into a crowd folder is another configuration too
     with pytest.raises(SystemExit) as e:
@@ -283,14 +291,14 @@ def test_defaults_and_the_paper_preset_unchanged():
     a = parse_args(["--scenario", "crowd"])
     assert (a.out, a.runs, a.duration, a.tf) == (Path("results") / "crowd", 5, 120.0, [0.0])
     assert a.schemes == ["TVDW", "NLVO", "ICS-AVOID", "BASELINE"] and a.notion == ["passive", "ics"]
-    assert (a.growth, a.max_radius_extra, a.data) == (0.5, 0.5, None)
+    assert (a.growth, a.max_radius_extra, a.data, a.route) == (0.5, 0.5, None, "standing")
     a = parse_args(["--scenario", "crowd", "--tf", "0", "-0", "inf", "3", "--notion", "ics", "ics"])
     assert a.tf == [0.0, float("inf"), 3.0] and a.notion == ["ics"]
     assert "--tf 0" in a.duplicates and "--notion ics" in a.duplicates
     p = parse_args([])
     assert p.scenario == "paper" and p.schemes == list(cli.SCHEME_NAMES) and p.out == Path("results")
     assert (p.runs, p.duration, p.tf) == (5, 120.0, [1.0, 3.0, 5.0])
-    assert p.growth is None and p.data is None and p.notion is None
+    assert p.growth is None and p.data is None and p.notion is None and p.route is None
 
 
 def test_help_says_why_the_growth_is_half_a_metre_per_second(capsys):
