@@ -463,6 +463,21 @@ def cull(px, py, S, D, g0, G, B, w, R, rho, margin, h, act):
 
 
 @njit(cache=True, fastmath=False)
+def _int(x):
+    """The integer ``x`` as a plain int64, not a literal: numba compiles a function once per pattern of
+    literal arguments, so the constant counts and flags passed to :func:`moving_phase` go through
+    :func:`_int` / :func:`_flag` and its two callers share one compiled version (the first call's
+    compile time, docs/choices.md)."""
+    return x + 0
+
+
+@njit(cache=True, fastmath=False)
+def _flag(x):
+    """The flag ``x`` as a plain boolean, not a literal (:func:`_int`)."""
+    return x != 0
+
+
+@njit(cache=True, fastmath=False)
 def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, margin, B, g0, G, w, R, rho,
                  act, nact, work, qbuf, info, clr, has_ws, ws, rad, st):
     """The moving phase of one path, with early exit: ``(fx, fy)`` for ``nfirst`` periods, ``(sx, sy)``
@@ -786,7 +801,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
                     continue          # fails (with latest: no later than t_stop <= best_t)
                 info[0] = -1
                 status, clr, fail_t, px, py, vx, vy, period = moving_phase(
-                    state[0], state[1], state[2], state[3], 0, 0.0, 0.0, k, ux_sw, uy_sw, True, a, dt, m, margin,
+                    state[0], state[1], state[2], state[3], _int(0), 0.0, 0.0, k, ux_sw, uy_sw, _flag(True), a, dt, m, margin,
                     B, g0, G, w, R, rho, act, nact, work, qbuf, info, min(low, rc), has_ws, ws, rad, st)
                 if info[0] >= 0:
                     mem[mid, 0] = info[0]
@@ -800,7 +815,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
                 continue
         info[0] = -1
         status, clr, fail_t, px, py, vx, vy, period = moving_phase(
-            state[0], state[1], state[2], state[3], 0, 0.0, 0.0, k, ux_sw, uy_sw, True, a, dt, m, margin,
+            state[0], state[1], state[2], state[3], _int(0), 0.0, 0.0, k, ux_sw, uy_sw, _flag(True), a, dt, m, margin,
             B, g0, G, w, R, rho, act, nact, work, qbuf, info, low, has_ws, ws, rad, st)
         if info[0] >= 0:
             mem[mid, 0] = info[0]
@@ -870,8 +885,8 @@ def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, r
         ux = controls[c, 0]
         uy = controls[c, 1]
         status, tc, ft, px, py, vx, vy, per = moving_phase(
-            state[0], state[1], state[2], state[3], 1, ux, uy, 0, 0.0, 0.0, False, a, dt, m, margin,
-            B, 0, m + 1, w, R, rho, act, N, work, qbuf, info, np.inf, has_ws, ws, rad, st)
+            state[0], state[1], state[2], state[3], _int(1), ux, uy, _int(0), 0.0, 0.0, _flag(False), a, dt, m, margin,
+            B, _int(0), m + 1, w, R, rho, act, N, work, qbuf, info, np.inf, has_ws, ws, rad, st)
         if status == 2:
             return -2, -1, 0.0, 0.0, checked
         if want[c] and status == 1:

@@ -494,7 +494,9 @@ class ICSChecker:
         vmax = -1.0 if robot.v_max is None else robot.v_max
         # ignores: ``_units`` is set in __post_init__; mypy cannot match ``*trace`` (15 arrays) followed
         # by more positional arguments against the compiled function's signature
-        idx, clr, n, late = _kernel.check_kernel(s, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin, fam._units,  # type: ignore[attr-defined, call-arg]
+        # a writable copy: the same array type as the next states first_admissible checks, so the
+        # kernel is compiled once, not once per type (first call: docs/choices.md)
+        idx, clr, n, late = _kernel.check_kernel(np.array(s), robot.a_max, robot.dt, vmax, robot.radius, m, self.margin, fam._units,  # type: ignore[attr-defined, call-arg]
                                          order, B, at * m, periods * m + 1, at * robot.dt, w, R, rho, Rr, has_ws, wsa, sti, *trace,
                                          self._mem, latest)
         if idx == -2:  # pragma: no cover - the period bound above is generous
