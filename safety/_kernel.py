@@ -57,12 +57,15 @@ def snaps(vx, vy, ux, uy, nvx, nvy, dt):
 def _interp_at(x, xp, fp, lo, hi, j):
     """``numpy.interp(x, xp[lo:hi], fp[lo:hi])`` bit for bit for finite data (numpy's own branches and
     formula: ``slope (x - xp[j]) + fp[j]``, exact at knots, clamped outside), with ``j`` (absolute index, or
-    -1) a known interval ``xp[j] <= x < xp[j + 1]``. Returns (value, j)."""
+    -1) a known interval ``xp[j] <= x < xp[j + 1]`` (or the one before it). The interval is the
+    one with ``xp[j] <= x < xp[j + 1]``, unique for increasing knots, however it is found. Returns (value, j)."""
     if x < xp[lo]:
         return fp[lo], lo
     if not x < xp[hi - 1]:
         return fp[hi - 1], hi - 1
-    if j < lo or not (xp[j] <= x and x < xp[j + 1]):
+    if j >= lo and xp[j] <= x and not x < xp[j + 1] and j + 2 < hi and x < xp[j + 2]:
+        j += 1                    # the next interval: times sweeping forwards (the grids) land there
+    elif j < lo or not (xp[j] <= x and x < xp[j + 1]):
         a = lo
         b = hi - 1
         while b - a > 1:          # xp[a] <= x < xp[b]
@@ -930,6 +933,61 @@ def speeds_from(t0, kind, first, count, xp, fx, fy, base, tail_speed):
                 w = max(w, np.hypot(fx[k + 1] - fx[k], fy[k + 1] - fy[k]) / (xp[k + 1] - xp[k]))
         out[i] = w
     return out
+
+
+@njit(cache=True, fastmath=False)
+def prepare_world(P, dt, m, kind, first, count, xp, fx, fy, par, base_w, g, lim, tail_speed, t1):
+    """A fresh model of linear and sampled predictions made ready for the compiled engine in one pass
+    (``ICSChecker._compiled_world``), with exactly the arithmetic of the steps it replaces: the grid
+    ``t = p dt + i h`` (``h = dt / m``, P periods, then ``P dt``), the centres on it
+    (:func:`grid_positions`), the speed bounds plus growth ``base_w + g``, the radii's growth
+    ``rho_i = min(g_i t, lim_i)`` (zero rows without growth), the packed traces
+    (:func:`pack_motion`) with each tail ray's direction ``v / |v|`` (zero rows for a static ray),
+    each obstacle's first segment, count and box (zeros for one without segments), the chunk boxes
+    (:func:`chunk_boxes`), and the speed bounds from ``t1`` on plus growth (:func:`speeds_from`).
+    Returns ``(t, pos, w, rho, pack (12 arrays), trace (15 arrays), w1)``."""
+    N = kind.shape[0]
+    h = dt / m
+    t = np.empty(P * m + 1)
+    for q in range(P):
+        for i in range(m):
+            t[q * m + i] = float(q) * dt + float(i) * h
+    t[P * m] = P * dt
+    pos = grid_positions(t, kind, first, count, xp, fx, fy, par)
+    w = base_w + g
+    rho = np.zeros((N, t.shape[0]))
+    grows = False
+    for i in range(N):
+        if g[i] != 0.0:
+            grows = True
+            for j in range(t.shape[0]):
+                rho[i, j] = min(g[i] * t[j], lim[i])
+    pk = pack_motion(kind, first, count, xp, fx, fy, par)
+    ta, tb, a, b, starts, counts, owners, box_lo, box_hi, ray_t, ray_o, ray_v = pk
+    ray_dir = np.empty((N, 2))
+    for i in range(N):
+        sp = np.hypot(ray_v[i, 0], ray_v[i, 1])
+        d = sp if sp > 0 else 1.0
+        ray_dir[i, 0] = ray_v[i, 0] / d
+        ray_dir[i, 1] = ray_v[i, 1] / d
+    sfirst = np.zeros(N, np.int64)
+    scount = np.zeros(N, np.int64)
+    lo = np.zeros((N, 2))
+    hi = np.zeros((N, 2))
+    for k in range(owners.shape[0]):
+        i = owners[k]
+        sfirst[i] = starts[k]
+        scount[i] = counts[k]
+        lo[i, 0] = box_lo[k, 0]
+        lo[i, 1] = box_lo[k, 1]
+        hi[i, 0] = box_hi[k, 0]
+        hi[i, 1] = box_hi[k, 1]
+    ch_first, ch_lo, ch_hi = chunk_boxes(sfirst, scount, a, b)
+    trace = (ray_t, ray_o, ray_v, ray_dir, sfirst, scount, lo, hi, ta, tb, a, b, ch_first, ch_lo, ch_hi)
+    w1 = speeds_from(t1, kind, first, count, xp, fx, fy, base_w, tail_speed)
+    if grows:
+        w1 = w1 + g
+    return t, pos, w, rho, pk, trace, w1
 
 
 @njit(cache=True, fastmath=False)

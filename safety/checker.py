@@ -43,7 +43,7 @@ from . import _bodies
 from .model import HeadingModel
 from .robot import PointMass
 from .turning import TurningBrakes
-from .world import SampledPrediction, WorldModel
+from .world import SampledPrediction, WorldModel, _motion
 
 __all__ = ["ICSChecker", "Verdict", "DEFAULT_MARGIN", "DEFAULT_SUBSTEPS"]
 
@@ -402,6 +402,7 @@ class ICSChecker:
         got = world._cache.get(key)
         if got is not None and got[0] >= periods:       # the hot path: nothing to prepare
             return got[1]
+        self._prepare_fresh(world, periods)
         frame = self._frame(world, periods)
         pack = frame.pack
         if pack is None and world.obstacles:
@@ -425,17 +426,53 @@ class ICSChecker:
                 z2 = np.zeros((0, 2))
                 zi = np.zeros(0, np.int64)
                 trace = (np.zeros(0), z2, z2, z2, zi, zi, z2, z2, np.zeros(0), np.zeros(0), z2, z2, zi, z2, z2)
-            ws = world.workspace
-            wsa = np.array([ws.xmin, ws.ymin, ws.xmax, ws.ymax]) if ws is not None else np.zeros(4)
-            from .static import EMPTY_INDEX, static_index
-            sti = static_index(world.statics, world._cache) if world.statics else EMPTY_INDEX
-            kd = (ws is not None, wsa, sti.arrays, trace)
+            kd = self._kernel_data(world, trace)
             world._cache["kernel"] = kd
         grid = world._cache[("grid", self.robot.dt, self.substeps)]
         out = (grid[2], _speeds_from(world, at * self.robot.dt) if at else frame.w, frame.R, grid[5],
                frame.R_rest) + kd
         world._cache[key] = (grid[0], out)
         return out
+
+    def _prepare_fresh(self, world: WorldModel, periods: int) -> None:
+        """A fresh model of linear and sampled predictions only: what :meth:`_frame` and
+        :meth:`_compiled_world` would compute for it - the grid of at least ``periods`` periods, the
+        packed traces, the growth rates, the kernel's trace data and the speed bounds from ``dt`` on -
+        in one compiled pass (:func:`safety._kernel.prepare_world`, the same arithmetic, bit for bit)
+        and put in the model's cache, where they then find it. Any other model (another kind, or
+        something cached already) is left to them."""
+        c = world._cache
+        dt, m = self.robot.dt, self.substeps
+        if ("grid", dt, m) in c or "pack" in c or "kernel" in c or not world.obstacles:
+            return
+        rows: list[tuple] = []
+        if "motion" not in c:
+            c["motion"] = _motion(world, rows)
+        motion = c["motion"]
+        if motion is None or not np.all(motion[0] <= 1):
+            return
+        if not rows:                         # the motion was cached already: the scalars alone
+            _motion(world, rows)
+        sc = np.array(rows, dtype=float)
+        base, rad, g, lim, tail = (np.ascontiguousarray(sc[:, i]) for i in range(5))
+        P = max(periods, 32)                 # as _frame makes a fresh grid
+        # ignore: mypy cannot match ``*motion`` followed by more arguments (as in _check_compiled)
+        t, pos, w, rho, pk, trace, w1 = _kernel.prepare_world(P, dt, m, *motion, base, g, lim, tail, 1 * dt)  # type: ignore[call-arg]
+        c[("grid", dt, m)] = (P, t, pos, w, rad, rho)
+        c["pack"] = _Pack(*pk)
+        c.setdefault("growth", g)
+        c.setdefault(("w", 1 * dt), w1)
+        c["kernel"] = self._kernel_data(world, trace)
+
+    @staticmethod
+    def _kernel_data(world: WorldModel, trace: tuple) -> tuple:
+        """``(has_ws, ws, static index arrays, trace)``: the model's part of the compiled engine's
+        arguments beside the grid."""
+        ws = world.workspace
+        wsa = np.array([ws.xmin, ws.ymin, ws.xmax, ws.ymax]) if ws is not None else np.zeros(4)
+        from .static import EMPTY_INDEX, static_index
+        sti = static_index(world.statics, world._cache) if world.statics else EMPTY_INDEX
+        return (ws is not None, wsa, sti.arrays, trace)
 
     def _in_range(self, s: np.ndarray) -> None:
         """Refuse a state whose maneuvers leave the valid range (:mod:`safety.limits`): more than

@@ -802,10 +802,12 @@ class WorldModel:
         return hashlib.sha256(b"".join(parts)).hexdigest()
 
 
-def _motion(world: "WorldModel") -> tuple | None:
+def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
     """The motion of every obstacle as flat arrays for :func:`safety._kernel.grid_positions`, or
     ``None`` when some prediction is not one of the built-in kinds (exact types: a subclass may
-    override ``positions``)."""
+    override ``positions``). ``scalars``: a list that gets, for each linear or sampled prediction,
+    ``(speed_bound, radius, growth, max_radius - radius or inf, tail speed or 0)`` (the compiled
+    engine's fresh preparation reads them in the same pass)."""
     obs = world.obstacles
     N = len(obs)
     kinds: list[int] = []
@@ -821,11 +823,17 @@ def _motion(world: "WorldModel") -> tuple | None:
             knots.append(tm)
             vals.append(sm)
             counts.append(tm.shape[0])
+            if scalars is not None:
+                scalars.append((o.speed_bound, o.radius, float(o.growth),
+                                math.inf if o.max_radius is None else o.max_radius - o.radius, math.hypot(tv[0], tv[1])))
         elif t is LinearPrediction:
             p, v = o.position0, o.velocity  # type: ignore[attr-defined]
             kinds.append(0)
             counts.append(0)
             rows.append((0.0, p[0], p[1], v[0], v[1]))
+            if scalars is not None:
+                scalars.append((o.speed_bound, o.radius, float(o.growth),
+                                math.inf if o.max_radius is None else o.max_radius - o.radius, 0.0))
         elif t is PeriodicPrediction:
             kinds.append(2)
             rows.append((o.phase, o.speed, o.length, 0.0, 0.0))  # type: ignore[attr-defined]

@@ -228,3 +228,59 @@ def test_compiled_rest_distances_with_chunked_boxes_are_exact(seed, vertices, en
                 assert got == exact[i]                      # the same arithmetic, nothing left out
             else:
                 assert enough < got <= ref + 1e-9
+
+
+def _fresh(world):
+    return S.WorldModel(list(world.obstacles) + list(world.statics), world.workspace)
+
+
+def _same_bits(a, b) -> bool:
+    """Equal arrays (or nested tuples of them, and scalars) bit for bit, dtypes and shapes included."""
+    if isinstance(a, tuple) or isinstance(b, tuple):
+        return type(a) is type(b) and len(a) == len(b) and all(_same_bits(x, y) for x, y in zip(a, b))
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+    return type(a) is type(b) and (a == b or (a != a and b != b))
+
+
+@settings(max_examples=150)
+@given(st.one_of(sst.worlds(max_obstacles=7, kinds=("linear", "sampled")),
+                 sst.worlds(max_obstacles=7, kinds=("linear", "sampled"), growth=(0.0, 1.5), uncapped=True),
+                 sst.worlds(max_obstacles=5, max_polygons=2)),
+       st.integers(1, 90), st.sampled_from(["ics", "passive"]), st.sampled_from([0.05, 0.1, 0.25]))
+def test_the_fresh_models_compiled_preparation_is_the_stepwise_one_bit_for_bit(world, periods, notion, dt):
+    """ICSChecker._prepare_fresh (one compiled pass, safety._kernel.prepare_world) fills the model's
+    cache with what _frame, _Pack.build, _compiled_world and _speeds_from compute step by step: the
+    grid, the centres, the speed bounds, the radii's growth, the packed traces, the kernel's trace
+    data (chunk boxes included) and the speed bounds from dt on - every array bit for bit."""
+    from safety import checker as CK
+    chk = S.ICSChecker(S.PointMass(0.4, 2.0, dt, 3.0), notion=notion)
+    from safety import _kernel as K
+    fast, slow = _fresh(world), _fresh(world)
+    calls = []
+    real_pw = K.prepare_world
+    K.prepare_world = lambda *a: calls.append(1) or real_pw(*a)
+    try:
+        got = chk._compiled_world(fast, periods)
+    finally:
+        K.prepare_world = real_pw
+    w_fast = CK._speeds_from(fast, chk.robot.dt)
+    real = CK.ICSChecker._prepare_fresh
+    CK.ICSChecker._prepare_fresh = lambda self, w, p: None
+    try:
+        want = chk._compiled_world(slow, periods)
+        w_slow = CK._speeds_from(slow, chk.robot.dt)
+    finally:
+        CK.ICSChecker._prepare_fresh = real
+    assert _same_bits(got, want) and _same_bits(w_fast, w_slow)
+    for key in slow._cache:
+        if key == "static index" or (isinstance(key, tuple) and key[0] == "static"):
+            continue
+        a, b = fast._cache.get(key), slow._cache[key]
+        if isinstance(b, CK._Pack):
+            assert isinstance(a, CK._Pack)
+            a, b = dataclasses.astuple(a), dataclasses.astuple(b)
+        assert _same_bits(a, b), key
+    taken = bool(world.obstacles) and all(type(o) in (S.LinearPrediction, S.SampledPrediction) for o in world.obstacles)
+    assert len(calls) == (1 if taken else 0)      # the compiled preparation ran exactly where it applies
