@@ -103,3 +103,87 @@ def nlvo_scan(p, velocities, t, Bt, w, R, has_ws, ws, rad, margin, st):
         if ok:
             return c, clr
     return -1, -np.inf
+
+
+@njit(cache=True, fastmath=False)
+def order_point_mass(state, goal, speed, dt, vcap, base, extra):
+    """:meth:`schemes.base.Scheme.ordered_with_source` for the point mass, bit for bit: the shared
+    candidates ``base`` whose next speed ``hypot(v + u dt)`` is at most ``vcap`` (``v_max (1 + 1e-9)``;
+    ``vcap < 0``: no cap), then ``extra``, in the stable order of ``|v + u dt - v_pref|`` with
+    ``v_pref = speed (g - p) / |g - p|`` (zero at the goal). Returns ``(controls, source)`` -
+    ``source[i]`` the row of ``extra`` (-1: a shared one) - or ``(empty, empty)`` when no shared
+    candidate is under the cap (the caller's rule then keeps the one that slows down most)."""
+    vx = state[2]
+    vy = state[3]
+    nb = base.shape[0]
+    keep = np.empty(nb, np.bool_)
+    kept = 0
+    for i in range(nb):
+        ok = vcap < 0.0 or math.hypot(vx + base[i, 0] * dt, vy + base[i, 1] * dt) <= vcap
+        keep[i] = ok
+        kept += ok
+    if kept == 0:
+        return np.empty((0, 2)), np.empty(0, np.int64)
+    n = kept + extra.shape[0]
+    c = np.empty((n, 2))
+    k = 0
+    for i in range(nb):
+        if keep[i]:
+            c[k, 0] = base[i, 0]
+            c[k, 1] = base[i, 1]
+            k += 1
+    for i in range(extra.shape[0]):
+        c[kept + i, 0] = extra[i, 0]
+        c[kept + i, 1] = extra[i, 1]
+    dx = goal[0] - state[0]
+    dy = goal[1] - state[1]
+    nrm = math.hypot(dx, dy)
+    px = 0.0
+    py = 0.0
+    if nrm != 0.0:
+        px = speed * dx / nrm
+        py = speed * dy / nrm
+    cost = np.empty(n)
+    for i in range(n):
+        cost[i] = math.hypot((vx + c[i, 0] * dt) - px, (vy + c[i, 1] * dt) - py)
+    perm = np.argsort(cost, kind="mergesort")
+    out = np.empty((n, 2))
+    src = np.empty(n, np.int64)
+    for i in range(n):
+        p = perm[i]
+        out[i, 0] = c[p, 0]
+        out[i, 1] = c[p, 1]
+        src[i] = p - kept if p >= kept else -1
+    return out, src
+
+
+@njit(cache=True, fastmath=False)
+def kernel_point_mass(state, a, dt, vcap, units, swerves):
+    """:meth:`safety.BrakingManeuvers.kernel` for a validated state, bit for bit: the brake control
+    ``-(min(a, |v| / dt) / |v|) v`` (zero at rest), then ``a u_j`` for each direction whose one-period
+    swerve keeps ``hypot(v + a u_j dt) <= vcap`` (``v_max (1 + BOUND_RTOL)``; ``vcap < 0``: no cap),
+    when the family has swerves."""
+    vx = state[2]
+    vy = state[3]
+    nd = units.shape[0] if swerves >= 1 else 0
+    keep = np.empty(nd, np.bool_)
+    kept = 0
+    for j in range(nd):
+        ux = a * units[j, 0]
+        uy = a * units[j, 1]
+        ok = vcap < 0.0 or math.hypot(vx + ux * dt, vy + uy * dt) <= vcap
+        keep[j] = ok
+        kept += ok
+    out = np.zeros((1 + kept, 2))
+    s = math.hypot(vx, vy)
+    if s != 0.0:
+        q = -(min(a, s / dt) / s)
+        out[0, 0] = q * vx
+        out[0, 1] = q * vy
+    k = 1
+    for j in range(nd):
+        if keep[j]:
+            out[k, 0] = a * units[j, 0]
+            out[k, 1] = a * units[j, 1]
+            k += 1
+    return out

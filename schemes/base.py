@@ -22,6 +22,8 @@ from safety import HeadingModel, PointMass, WorldModel
 from safety import _validate as V
 from safety.errors import InvalidInputError
 
+from ._kernels import order_point_mass
+
 __all__ = ["Scheme", "Decision", "candidate_controls", "objective", "preferred_velocity", "next_velocities",
            "next_speeds", "point_mass_only", "peer_module"]
 
@@ -44,6 +46,9 @@ class Decision:
     clearance: float
     witness: tuple[int, int] | None = None
     events: tuple[str, ...] = ()
+
+
+_NO_EXTRA = np.zeros((0, 2))
 
 
 def candidate_controls(robot: "PointMass | HeadingModel", rings: int = 3, directions: int = 16) -> NDArray[np.float64]:
@@ -188,7 +193,16 @@ class Scheme(ABC):
 
     def ordered_with_source(self, state: NDArray[np.float64], goal: NDArray[np.float64],
                             extra: NDArray[np.float64] | None = None) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
-        """:meth:`ordered`, and for each row the index of the ``extra`` control it is (-1: a shared one)."""
+        """:meth:`ordered`, and for each row the index of the ``extra`` control it is (-1: a shared one).
+        For the point mass one compiled pass (:func:`schemes._kernels.order_point_mass`, the same
+        arithmetic and the same stable order, bit for bit)."""
+        robot = self.robot
+        if type(robot) is PointMass:
+            vcap = -1.0 if robot.v_max is None else robot.v_max * (1 + 1e-9)
+            ex = _NO_EXTRA if extra is None else np.ascontiguousarray(extra, dtype=float)
+            got, src = order_point_mass(state, goal, self.speed, robot.dt, vcap, self._candidates, ex)
+            if got.shape[0]:
+                return got, src
         base = self.candidates(state)
         c = base if extra is None else np.vstack([base, extra])
         cost = objective(self.robot, state, c, preferred_velocity(self.robot, state, goal, self.speed))

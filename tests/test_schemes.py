@@ -223,3 +223,38 @@ def test_fallback_ranking_is_the_same_compiled_when_walls_fail_from_the_start():
     fast = schemes.ICSAvoid(robot, fam).decide(s, goal, world)
     plain = schemes.ICSAvoid(robot, fam, compiled=False).decide(s, goal, world)
     assert not fast.admissible and np.array_equal(fast.control, plain.control)
+
+
+def _bits(a, b) -> bool:
+    a, b = np.asarray(a), np.asarray(b)
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+@settings(max_examples=300)
+@given(sst.robots(), st.data())
+def test_the_compiled_ordering_and_kernel_are_the_vectorised_ones_bit_for_bit(robot, data):
+    """Scheme.ordered_with_source (schemes._kernels.order_point_mass) and ICS-AVOID's Kernel(s)
+    (kernel_point_mass) are one compiled pass each for the point mass: the same controls in the
+    same order as the vectorised definitions (candidates under v_max, the objective, a stable sort;
+    the brake and the swerves under v_max), bit for bit - ties included (a goal on the robot gives
+    every candidate of one speed the same cost)."""
+    from schemes._kernels import kernel_point_mass
+    from safety.robot import BOUND_RTOL
+    fam = S.BrakingManeuvers(data.draw(st.integers(1, 12)), data.draw(st.integers(0, 4)))
+    s = data.draw(sst.states(robot, S.WorldModel([])))
+    goal = s[:2] if data.draw(st.booleans()) else np.array([data.draw(st.floats(-50, 50)), data.draw(st.floats(-50, 50))])
+    sch = schemes.ICSAvoid(robot, fam, rings=data.draw(st.integers(1, 4)), directions=data.draw(st.integers(1, 20)),
+                   speed=data.draw(st.floats(0.1, 10.0)) if robot.v_max is None or data.draw(st.booleans()) else None)
+    want_k = fam.kernel(robot, s)
+    got_k = kernel_point_mass(s, robot.a_max, robot.dt, -1.0 if robot.v_max is None else robot.v_max * (1.0 + BOUND_RTOL),
+                              fam._units, fam.swerve_steps)
+    assert _bits(got_k, want_k)
+    import schemes.base as SB
+    for extra in (None, want_k):
+        got = sch.ordered_with_source(s, goal, extra)
+        real, SB.PointMass = SB.PointMass, type("NotPointMass", (), {})   # the vectorised path
+        try:
+            want = sch.ordered_with_source(s, goal, extra)
+        finally:
+            SB.PointMass = real
+        assert _bits(got[0], want[0]) and _bits(got[1], want[1])
