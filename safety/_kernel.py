@@ -936,6 +936,24 @@ def speeds_from(t0, kind, first, count, xp, fx, fy, base, tail_speed):
 
 
 @njit(cache=True, fastmath=False)
+def next_speeds_usable(state, controls, dt, vcap):
+    """Each control's next speed ``hypot(v + u dt)`` against ``vcap``: ``(usable (C,), the fastest
+    usable speed, its row)`` - the first of equal maxima, as numpy's argmax; row -1 when none is."""
+    C = controls.shape[0]
+    usable = np.empty(C, np.bool_)
+    top = -np.inf
+    at = -1
+    for c in range(C):
+        sp = math.hypot(state[2] + controls[c, 0] * dt, state[3] + controls[c, 1] * dt)
+        ok = sp <= vcap
+        usable[c] = ok
+        if ok and sp > top:
+            top = sp
+            at = c
+    return usable, top, at
+
+
+@njit(cache=True, fastmath=False)
 def prepare_world(P, dt, m, kind, first, count, xp, fx, fy, par, base_w, g, lim, tail_speed, t1):
     """A fresh model of linear and sampled predictions made ready for the compiled engine in one pass
     (``ICSChecker._compiled_world``), with exactly the arithmetic of the steps it replaces: the grid

@@ -454,7 +454,10 @@ class ICSChecker:
         if not rows:                         # the motion was cached already: the scalars alone
             _motion(world, rows)
         sc = np.array(rows, dtype=float)
-        base, rad, g, lim, tail = (np.ascontiguousarray(sc[:, i]) for i in range(5))
+        base, rad, g, lim, tail, rest = (np.ascontiguousarray(sc[:, i]) for i in range(6))
+        key = ("rest radii", self.robot.radius, self.notion)
+        if key not in c:                     # as _rest_radii
+            c[key] = np.full(len(rows), -np.inf) if self.notion == "passive" else self.robot.radius + rest
         P = max(periods, 32)                 # as _frame makes a fresh grid
         # ignore: mypy cannot match ``*motion`` followed by more arguments (as in _check_compiled)
         t, pos, w, rho, pk, trace, w1 = _kernel.prepare_world(P, dt, m, *motion, base, g, lim, tail, 1 * dt)  # type: ignore[call-arg]
@@ -563,23 +566,25 @@ class ICSChecker:
             return None
         if self.body:
             return self._body_first_admissible(state, controls, world, hint)
-        self._needs_rest(world)
         self._in_range(state)
         robot = self.robot
-        v1 = state[2:][None, :] + controls * robot.dt
-        sp1 = np.hypot(v1[:, 0], v1[:, 1])
-        usable = sp1 <= (np.inf if robot.v_max is None else robot.v_max * (1 + 1e-9))
-        if not usable.any():
+        controls = np.ascontiguousarray(controls, float)
+        # next speeds hypot(v + u dt) against v_max (1 + 1e-9), the fastest usable one (compiled)
+        usable, top, fastest = _kernel.next_speeds_usable(state, controls, robot.dt,
+                                                          np.inf if robot.v_max is None else robot.v_max * (1 + 1e-9))
+        if fastest < 0:
+            self._needs_rest(world)
             return -1, None, float("-inf"), 0
         still = np.full(controls.shape[0], -np.inf)
         if state[2] == 0.0 and state[3] == 0.0:
             rest = np.all(controls == 0.0, axis=1)
             if rest.any():
                 still[rest] = self._still(state, world)
-        periods = self._periods(float(sp1[usable].max()))
+        periods = self._periods(top)
         if not (periods <= LIM.MAX_PERIODS and periods * robot.dt <= LIM.MAX_HORIZON):
-            self._in_range(np.array([state[0], state[1], *v1[usable][int(np.argmax(sp1[usable]))]]))
+            self._in_range(state + np.array([0.0, 0.0, *(controls[fastest] * robot.dt)]))
         cw = self._compiled_world(world, periods + 1)
+        self._needs_rest(world)            # after the preparation, which reads the rest radii in its pass
         if cw is None:
             return None
         B, w, R, rho, Rr, has_ws, wsa, sti, trace = cw
@@ -589,7 +594,7 @@ class ICSChecker:
         vmax = -1.0 if robot.v_max is None else robot.v_max
         want = np.zeros(controls.shape[0], bool) if scores is None else np.isnan(scores)
         out = np.full(controls.shape[0], np.nan) if scores is None else scores
-        c, oi, clr, tc, n = _kernel.first_admissible(np.asarray(state, float), np.ascontiguousarray(controls, float), still, usable,
+        c, oi, clr, tc, n = _kernel.first_admissible(np.asarray(state, float), controls, still, usable,
                                              want, out, robot.a_max, robot.dt, vmax, robot.radius, m, self.margin,
                                              self.maneuvers._units, order, B, periods * m + 1, w, w1, R, rho, Rr,  # type: ignore[attr-defined]
                                              has_ws, wsa, sti, *trace)

@@ -806,8 +806,8 @@ def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
     """The motion of every obstacle as flat arrays for :func:`safety._kernel.grid_positions`, or
     ``None`` when some prediction is not one of the built-in kinds (exact types: a subclass may
     override ``positions``). ``scalars``: a list that gets, for each linear or sampled prediction,
-    ``(speed_bound, radius, growth, max_radius - radius or inf, tail speed or 0)`` (the compiled
-    engine's fresh preparation reads them in the same pass)."""
+    ``(speed_bound, radius, growth, max_radius - radius or inf, tail speed or 0, rest_radius)`` (the
+    compiled engine's fresh preparation reads them in the same pass)."""
     obs = world.obstacles
     N = len(obs)
     kinds: list[int] = []
@@ -825,7 +825,8 @@ def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
             counts.append(tm.shape[0])
             if scalars is not None:
                 scalars.append((o.speed_bound, o.radius, float(o.growth),
-                                math.inf if o.max_radius is None else o.max_radius - o.radius, math.hypot(tv[0], tv[1])))
+                                math.inf if o.max_radius is None else o.max_radius - o.radius, math.hypot(tv[0], tv[1]),
+                                o.rest_radius))
         elif t is LinearPrediction:
             p, v = o.position0, o.velocity  # type: ignore[attr-defined]
             kinds.append(0)
@@ -833,7 +834,7 @@ def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
             rows.append((0.0, p[0], p[1], v[0], v[1]))
             if scalars is not None:
                 scalars.append((o.speed_bound, o.radius, float(o.growth),
-                                math.inf if o.max_radius is None else o.max_radius - o.radius, 0.0))
+                                math.inf if o.max_radius is None else o.max_radius - o.radius, 0.0, o.rest_radius))
         elif t is PeriodicPrediction:
             kinds.append(2)
             rows.append((o.phase, o.speed, o.length, 0.0, 0.0))  # type: ignore[attr-defined]
