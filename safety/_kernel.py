@@ -963,7 +963,8 @@ def prepare_world(P, dt, m, kind, first, count, xp, fx, fy, par, base_w, g, lim,
     (:func:`pack_motion`) with each tail ray's direction ``v / |v|`` (zero rows for a static ray),
     each obstacle's first segment, count and box (zeros for one without segments), the chunk boxes
     (:func:`chunk_boxes`), and the speed bounds from ``t1`` on plus growth (:func:`speeds_from`).
-    Returns ``(t, pos, w, rho, pack (12 arrays), trace (15 arrays), w1)``."""
+    Returns ``(t, pos, w, rho, (starts, counts, owners, box_lo, box_hi), trace (15 arrays), w1)``:
+    the pack's other arrays are the trace's."""
     N = kind.shape[0]
     h = dt / m
     t = np.empty(P * m + 1)
@@ -1005,7 +1006,7 @@ def prepare_world(P, dt, m, kind, first, count, xp, fx, fy, par, base_w, g, lim,
     w1 = speeds_from(t1, kind, first, count, xp, fx, fy, base_w, tail_speed)
     if grows:
         w1 = w1 + g
-    return t, pos, w, rho, pk, trace, w1
+    return t, pos, w, rho, (starts, counts, owners, box_lo, box_hi), trace, w1
 
 
 @njit(cache=True, fastmath=False)

@@ -462,7 +462,8 @@ class ICSChecker:
         # ignore: mypy cannot match ``*motion`` followed by more arguments (as in _check_compiled)
         t, pos, w, rho, pk, trace, w1 = _kernel.prepare_world(P, dt, m, *motion, base, g, lim, tail, 1 * dt)  # type: ignore[call-arg]
         c[("grid", dt, m)] = (P, t, pos, w, rad, rho)
-        c["pack"] = _Pack(*pk)
+        ray_t, ray_o, ray_v, _, _, _, _, _, ta, tb, a, b = trace[:12]
+        c["pack"] = _Pack(ta, tb, a, b, *pk, ray_t, ray_o, ray_v)
         c.setdefault("growth", g)
         c.setdefault(("w", 1 * dt), w1)
         c["kernel"] = self._kernel_data(world, trace)

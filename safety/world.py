@@ -817,24 +817,29 @@ def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
     for o in obs:
         t = type(o)
         if t is SampledPrediction:
-            tm, sm, tv = o.times, o.samples, o.tail_velocity  # type: ignore[attr-defined]
+            tm, sm = o.times, o.samples  # type: ignore[attr-defined]
+            tvx, tvy = o.tail_velocity.tolist()  # type: ignore[attr-defined]
+            lx, ly = sm[-1].tolist()
             kinds.append(1)
-            rows.append((tm[-1], sm[-1, 0], sm[-1, 1], tv[0], tv[1]))
+            rows.append((tm[-1], lx, ly, tvx, tvy))
             knots.append(tm)
             vals.append(sm)
             counts.append(tm.shape[0])
-            if scalars is not None:
-                scalars.append((o.speed_bound, o.radius, float(o.growth),
-                                math.inf if o.max_radius is None else o.max_radius - o.radius, math.hypot(tv[0], tv[1]),
-                                o.rest_radius))
+            if scalars is not None:     # speed_bound is _w; rest_radius and the cap as their definitions
+                r, g, mr = o.radius, o.growth, o.max_radius
+                scalars.append((o._w, r, float(g), math.inf if mr is None else mr - r,  # type: ignore[attr-defined]
+                                math.hypot(tvx, tvy), r if g == 0.0 else (math.inf if mr is None else mr)))
         elif t is LinearPrediction:
             p, v = o.position0, o.velocity  # type: ignore[attr-defined]
+            px, py = p.tolist()
+            vx, vy = v.tolist()
             kinds.append(0)
             counts.append(0)
-            rows.append((0.0, p[0], p[1], v[0], v[1]))
-            if scalars is not None:
-                scalars.append((o.speed_bound, o.radius, float(o.growth),
-                                math.inf if o.max_radius is None else o.max_radius - o.radius, 0.0, o.rest_radius))
+            rows.append((0.0, px, py, vx, vy))
+            if scalars is not None:     # speed_bound is |velocity|
+                r, g, mr = o.radius, o.growth, o.max_radius
+                scalars.append((float(math.hypot(vx, vy)), r, float(g), math.inf if mr is None else mr - r, 0.0,
+                                r if g == 0.0 else (math.inf if mr is None else mr)))
         elif t is PeriodicPrediction:
             kinds.append(2)
             rows.append((o.phase, o.speed, o.length, 0.0, 0.0))  # type: ignore[attr-defined]
