@@ -954,7 +954,7 @@ def next_speeds_usable(state, controls, dt, vcap):
 
 
 @njit(cache=True, fastmath=False)
-def prepare_world(P, dt, m, kind, first, count, xp, fx, fy, par, base_w, g, lim, tail_speed, t1):
+def prepare_world(P, dt, m, kind, first, count, xp, fx, fy, par, scal, t1, r_robot, passive):
     """A fresh model of linear and sampled predictions made ready for the compiled engine in one pass
     (``ICSChecker._compiled_world``), with exactly the arithmetic of the steps it replaces: the grid
     ``t = p dt + i h`` (``h = dt / m``, P periods, then ``P dt``), the centres on it
@@ -962,10 +962,20 @@ def prepare_world(P, dt, m, kind, first, count, xp, fx, fy, par, base_w, g, lim,
     ``rho_i = min(g_i t, lim_i)`` (zero rows without growth), the packed traces
     (:func:`pack_motion`) with each tail ray's direction ``v / |v|`` (zero rows for a static ray),
     each obstacle's first segment, count and box (zeros for one without segments), the chunk boxes
-    (:func:`chunk_boxes`), and the speed bounds from ``t1`` on plus growth (:func:`speeds_from`).
-    Returns ``(t, pos, w, rho, (starts, counts, owners, box_lo, box_hi), trace (15 arrays), w1)``:
-    the pack's other arrays are the trace's."""
+    (:func:`chunk_boxes`), the speed bounds from ``t1`` on plus growth (:func:`speeds_from`), and
+    what the rest phase must clear, ``r_robot + rest radius`` (``-inf`` under the passive notion).
+    ``scal`` (N, 6): each obstacle's speed bound, radius, growth, cap less radius (``lim``), tail
+    speed and rest radius (``safety.world._motion``'s scalars). Returns ``(t, pos, w, rho, radii,
+    growths, rest radii, (starts, counts, owners, box_lo, box_hi), trace (15 arrays), w1)``: the
+    pack's other arrays are the trace's."""
     N = kind.shape[0]
+    base_w = scal[:, 0].copy()
+    rad = scal[:, 1].copy()
+    g = scal[:, 2].copy()
+    lim = scal[:, 3]
+    Rr = np.empty(N)
+    for i in range(N):
+        Rr[i] = -np.inf if passive else r_robot + scal[i, 5]
     h = dt / m
     t = np.empty(P * m + 1)
     for q in range(P):
@@ -1003,10 +1013,10 @@ def prepare_world(P, dt, m, kind, first, count, xp, fx, fy, par, base_w, g, lim,
         hi[i, 1] = box_hi[k, 1]
     ch_first, ch_lo, ch_hi = chunk_boxes(sfirst, scount, a, b)
     trace = (ray_t, ray_o, ray_v, ray_dir, sfirst, scount, lo, hi, ta, tb, a, b, ch_first, ch_lo, ch_hi)
-    w1 = speeds_from(t1, kind, first, count, xp, fx, fy, base_w, tail_speed)
+    w1 = speeds_from(t1, kind, first, count, xp, fx, fy, base_w, scal[:, 4].copy())
     if grows:
         w1 = w1 + g
-    return t, pos, w, rho, (starts, counts, owners, box_lo, box_hi), trace, w1
+    return t, pos, w, rho, rad, g, Rr, (starts, counts, owners, box_lo, box_hi), trace, w1
 
 
 @njit(cache=True, fastmath=False)

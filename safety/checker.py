@@ -449,18 +449,17 @@ class ICSChecker:
         if "motion" not in c:
             c["motion"] = _motion(world, rows)
         motion = c["motion"]
-        if motion is None or not np.all(motion[0] <= 1):
+        if motion is None:
             return
         if not rows:                         # the motion was cached already: the scalars alone
             _motion(world, rows)
-        sc = np.array(rows, dtype=float)
-        base, rad, g, lim, tail, rest = (np.ascontiguousarray(sc[:, i]) for i in range(6))
-        key = ("rest radii", self.robot.radius, self.notion)
-        if key not in c:                     # as _rest_radii
-            c[key] = np.full(len(rows), -np.inf) if self.notion == "passive" else self.robot.radius + rest
+        if len(rows) != len(world.obstacles):   # a periodic prediction: no scalars, no packed traces here
+            return
         P = max(periods, 32)                 # as _frame makes a fresh grid
         # ignore: mypy cannot match ``*motion`` followed by more arguments (as in _check_compiled)
-        t, pos, w, rho, pk, trace, w1 = _kernel.prepare_world(P, dt, m, *motion, base, g, lim, tail, 1 * dt)  # type: ignore[call-arg]
+        t, pos, w, rho, rad, g, Rr, pk, trace, w1 = _kernel.prepare_world(  # type: ignore[call-arg]
+            P, dt, m, *motion, np.array(rows, dtype=float), 1 * dt, self.robot.radius, self.notion == "passive")
+        c.setdefault(("rest radii", self.robot.radius, self.notion), Rr)   # as _rest_radii
         c[("grid", dt, m)] = (P, t, pos, w, rad, rho)
         ray_t, ray_o, ray_v, _, _, _, _, _, ta, tb, a, b = trace[:12]
         c["pack"] = _Pack(ta, tb, a, b, *pk, ray_t, ray_o, ray_v)
