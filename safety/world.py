@@ -851,10 +851,14 @@ def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
     kind = np.array(kinds, np.int64)
     count = np.array(counts, np.int64)
     par = np.array(rows, float).reshape(N, 5)
-    first = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
+    firsts, at = [], 0
+    for n in counts:                 # each obstacle's first knot: the counts' running sum
+        firsts.append(at)
+        at += n
+    first = np.array(firsts, np.int64)
     xp = np.concatenate(knots) if knots else np.zeros(0)
-    fp = np.concatenate(vals) if vals else np.zeros((0, 2))
-    return kind, first, count, xp, np.ascontiguousarray(fp[:, 0]), np.ascontiguousarray(fp[:, 1]), par
+    fxy = np.concatenate(vals).T.copy() if vals else np.zeros((2, 0))   # rows x and y, each contiguous
+    return kind, first, count, xp, fxy[0], fxy[1], par
 
 
 def _canonical(x, out: list) -> None:
