@@ -524,7 +524,9 @@ def _crowd_config(a: argparse.Namespace) -> dict:
     """The settings a crowd folder's runs share (a folder of other settings is refused)."""
     r = crowd.crowd_robot()
     return {"scenario": "crowd", "duration": a.duration, "growth": a.growth, "max_radius_extra": a.max_radius_extra,
-            "route": a.route,
+            "route": a.route, "route_cell": crowd.ROUTE_CELL, "route_block": crowd.ROUTE_BLOCK,
+            "route_border": crowd.ROUTE_BORDER, "route_penalty": crowd.ROUTE_PENALTY,
+            "route_lookahead": crowd.ROUTE_LOOKAHEAD, "walking_speed": crowd.WALKING_SPEED,
             "robot": {"radius": r.radius, "a_max": r.a_max, "v_max": r.v_max, "dt": r.dt},
             "person_radius": crowd.PERSON_RADIUS, "velocity_window": crowd.VELOCITY_WINDOW,
             "goal_tolerance": crowd.GOAL_TOLERANCE, "nlvo_horizon": crowd.NLVO_HORIZON}

@@ -66,7 +66,9 @@ Choices (each a module constant, and docs/contract.md §15 for the rest):
   (tracker velocity below :data:`WALKING_SPEED`), keeping :data:`ROUTE_BLOCK` = 0.9 m between centres
   (r_A + r_person + 0.3 m); walking people are left to the schemes. The route knows only the past
   (what the robot's own tracker has), for every ``t_F``. ``route="straight"`` steers to the goal
-  itself (the task before this choice); the baseline always goes straight.
+  itself (the task before this choice); the baseline always goes straight. A limit: the grid
+  covers only the box of robot and goal grown by :data:`ROUTE_BORDER` = 3 m, so a standing group
+  reaching past it is crossed through its penalised cells rather than gone round.
 - **Episode** (:func:`run_episode`): the robot :func:`crowd_robot` (``PointMass(0.3, a_max=2.0,
   dt=0.1, v_max=1.5)``) starts at rest at the first goal. The run's seed draws (RNG
   ``numpy.random.default_rng([SEED_SALT, seed])``) which goal is first and the start time, a whole
@@ -902,7 +904,11 @@ def run_episode(recording: Recording, scheme: str | Callable = "ICS-AVOID", t_f:
 
     ``notion`` is recorded and passed to the scheme when not ``"ics"``; ``growth`` / ``max_radius`` go
     to the model (and the model-violation test uses the grown disks). ``goals``: two points
-    ``((x, y), (x, y))`` replacing :func:`shuttle_goals` (e.g. for a scene of your own). Raises
+    ``((x, y), (x, y))`` replacing :func:`shuttle_goals` (e.g. for a scene of your own). ``route``:
+    ``"standing"`` (default) - each period the scheme steers to :func:`route_waypoint` on the route
+    around the people standing then (:func:`standing_people`), as a robot's own planner would give
+    it; ``"straight"`` - to the goal itself (the task before this choice). The baseline always goes straight
+    (it avoids nothing). A goal is reached at the goal itself either way. Raises
     :class:`InvalidInputError` for bad arguments, or a recording shorter than one period from the
     start."""
     if not isinstance(recording, Recording):
@@ -1063,7 +1069,8 @@ def run_episode(recording: Recording, scheme: str | Callable = "ICS-AVOID", t_f:
 def run_crowd(data: str | os.PathLike | Recording, scheme: str | Callable, t_f: float, seed: int, **kw: Any) -> dict:
     """:func:`run_episode` on ``data`` - a :class:`Recording`, a shipped scene name (:data:`SCENES`) or the
     path of any obsmat file (loaded once per process) - returning :meth:`CrowdRun.record`. Keywords
-    as :func:`run_episode` (``duration``, ``notion``, ``growth``, ``max_radius``, ``robot``)."""
+    as :func:`run_episode` (``duration``, ``notion``, ``growth``, ``max_radius``, ``robot``, ``goals``,
+    ``route``)."""
     if isinstance(data, Recording):
         rec = data
     elif isinstance(data, str) and data in SCENES:

@@ -478,9 +478,11 @@ def crowd_report(records: list[dict], settings: dict) -> str:
     else:
         growth = "Disks do not grow (--growth 0): each person is a disk of their radius around the prediction."
     if c.get("route", "straight") == "standing":
-        route = ("Route (--route standing): each period the schemes steer to the point 1 m along the shortest route "
-                 "around the people standing then (tracker speed below 0.3 m/s; 0.9 m kept between centres), as a "
-                 "robot's own planner would give it; walking people are left to the schemes; the baseline goes "
+        route = (f"Route (--route standing): each period the schemes steer to the point {c['route_lookahead']:g} m "
+                 f"along the shortest route around the people standing then (tracker speed below "
+                 f"{c['walking_speed']:g} m/s; {c['route_block']:g} m kept between centres; a grid of "
+                 f"{c['route_cell']:g} m cells over the robot's and the goal's box grown by {c['route_border']:g} m), "
+                 "as a robot's own planner would give it; walking people are left to the schemes; the baseline goes "
                  "straight. Goals are judged at the goals themselves.")
     else:
         route = "Route (--route straight): every scheme steers straight at the goal."

@@ -201,11 +201,11 @@ class CrowdSpec:
         from . import crowd
         recording = crowd._load_cached(self.path)      # once per process and file
         warm = (self.scheme, self.notion, self.t_f > 0.0, math.isinf(self.t_f), self.growth > 0.0,
-                self.max_radius is None)
+                self.max_radius is None, self.route)
         if warm not in _WARM:
             # the first decisions of a process load (or compile) the numba kernels: not decision time
             crowd.run_episode(recording, self.scheme, self.t_f, self.seed, duration=0.2, notion=self.notion or "ics",
-                              growth=self.growth, max_radius=self.max_radius)
+                              growth=self.growth, max_radius=self.max_radius, route=self.route)
             _WARM.add(warm)
         run = crowd.run_episode(recording, self.scheme, self.t_f, self.seed, duration=self.duration,
                                 notion=self.notion or "ics", growth=self.growth, max_radius=self.max_radius,

@@ -462,7 +462,7 @@ class ICSChecker:
         c.setdefault(("rest radii", self.robot.radius, self.notion), Rr)   # as _rest_radii
         c[("grid", dt, m)] = (P, t, pos, w, rad, rho)
         ray_t, ray_o, ray_v, _, _, _, _, _, ta, tb, a, b = trace[:12]
-        c["pack"] = _Pack(ta, tb, a, b, *pk, ray_t, ray_o, ray_v)
+        c["pack"] = _Pack(ta, tb, a, b, *pk, ray_t, ray_o, ray_v)  # type: ignore[call-arg]  # (mypy cannot count *pk)
         c.setdefault("growth", g)
         c.setdefault(("w", 1 * dt), w1)
         c["kernel"] = self._kernel_data(world, trace)

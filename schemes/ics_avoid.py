@@ -78,7 +78,7 @@ class ICSAvoid(Scheme):
         fam = checker.maneuvers
         if type(robot) is PointMass and type(fam) is BrakingManeuvers:   # s is validated: compiled, bit for bit
             kernel = kernel_point_mass(s, robot.a_max, robot.dt, -1.0 if robot.v_max is None else
-                                       robot.v_max * (1.0 + BOUND_RTOL), fam._units, fam.swerve_steps)
+                                       robot.v_max * (1.0 + BOUND_RTOL), fam._units, fam.swerve_steps)  # type: ignore[attr-defined]
         else:
             kernel = checker.kernel(s)
         cands, src = self.ordered_with_source(s, g, kernel)

@@ -67,6 +67,16 @@ def test_uncapped_growth_under_ics_says_why_nothing_can_be_certified():
     # the passive notion certifies what it can: far from the person, moving is safe
     for checker in _engines(ROBOT, notion="passive"):
         assert not checker.check([0, 0, 1.0, 0], world).is_ics
+    # ICS-AVOID's compiled scan refuses it too, whatever it scans - also when nothing is usable -
+    # and, as check does, names a state out of the valid range first
+    scan = S.ICSChecker(ROBOT)
+    for controls in ([[0.0, 0.0], [1.0, 0.0]], [[1e6, 0.0]]):
+        with pytest.raises(S.InvalidInputError, match="max_radius"):
+            scan.first_admissible(np.array([0.0, 0.0, 0.0, 0.0]), np.array(controls), world)
+    for call in (lambda: scan.check([0, 0, 1e3, 0], world),
+                 lambda: scan.first_admissible(np.array([0.0, 0.0, 1e3, 0.0]), np.zeros((1, 2)), world)):
+        with pytest.raises(S.InvalidInputError, match="state"):
+            call()
 
 
 # ---------------------------------------------------------------- closed-form worlds
