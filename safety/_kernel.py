@@ -86,7 +86,7 @@ def _interp_at(x, xp, fp, lo, hi, j):
 @njit(cache=True, fastmath=False)
 def interp1(x, xp, fp):
     """``numpy.interp(x, xp, fp)`` for one ``x``, bit for bit."""
-    return _interp_at(x, xp, fp, 0, xp.shape[0], -1)[0]
+    return _interp_at(x, xp, fp, _int(0), xp.shape[0], _int(-1))[0]   # plain ints: one compiled _interp_at
 
 
 @njit(cache=True, fastmath=False)

@@ -146,7 +146,17 @@ def order_point_mass(state, goal, speed, dt, vcap, base, extra):
     cost = np.empty(n)
     for i in range(n):
         cost[i] = math.hypot((vx + c[i, 0] * dt) - px, (vy + c[i, 1] * dt) - py)
-    perm = np.argsort(cost, kind="mergesort")
+    # a stable sort (numpy's kind="stable" order: ties keep their rows' order), by insertion: a few
+    # dozen rows, and it compiles in a fraction of the time numba's merge sort takes (first call)
+    perm = np.arange(n)
+    for i in range(1, n):
+        p = perm[i]
+        x = cost[p]
+        j = i - 1
+        while j >= 0 and cost[perm[j]] > x:
+            perm[j + 1] = perm[j]
+            j -= 1
+        perm[j + 1] = p
     out = np.empty((n, 2))
     src = np.empty(n, np.int64)
     for i in range(n):
