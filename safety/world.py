@@ -825,10 +825,10 @@ def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
             knots.append(tm)
             vals.append(sm)
             counts.append(tm.shape[0])
-            if scalars is not None:     # speed_bound is _w; rest_radius and the cap as their definitions
-                r, g, mr = o.radius, o.growth, o.max_radius
-                scalars.append((o._w, r, float(g), math.inf if mr is None else mr - r,  # type: ignore[attr-defined]
-                                math.hypot(tvx, tvy), r if g == 0.0 else (math.inf if mr is None else mr)))
+            if scalars is not None:
+                r, mr = o.radius, o.max_radius
+                scalars.append((o.speed_bound, r, float(o.growth), math.inf if mr is None else mr - r,
+                                math.hypot(tvx, tvy), o.rest_radius))
         elif t is LinearPrediction:
             p, v = o.position0, o.velocity  # type: ignore[attr-defined]
             px, py = p.tolist()
@@ -836,10 +836,10 @@ def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
             kinds.append(0)
             counts.append(0)
             rows.append((0.0, px, py, vx, vy))
-            if scalars is not None:     # speed_bound is |velocity|
-                r, g, mr = o.radius, o.growth, o.max_radius
-                scalars.append((float(math.hypot(vx, vy)), r, float(g), math.inf if mr is None else mr - r, 0.0,
-                                r if g == 0.0 else (math.inf if mr is None else mr)))
+            if scalars is not None:
+                r, mr = o.radius, o.max_radius
+                scalars.append((o.speed_bound, r, float(o.growth), math.inf if mr is None else mr - r, 0.0,
+                                o.rest_radius))
         elif t is PeriodicPrediction:
             kinds.append(2)
             rows.append((o.phase, o.speed, o.length, 0.0, 0.0))  # type: ignore[attr-defined]
