@@ -936,6 +936,39 @@ def speeds_from(t0, kind, first, count, xp, fx, fy, base, tail_speed):
 
 
 @njit(cache=True, fastmath=False)
+def kernel_point_mass(state, a, dt, vcap, units, swerves):
+    """``Kernel(s)`` of :class:`safety.BrakingManeuvers` (:meth:`~safety.BrakingManeuvers.kernel`) for a
+    validated state: the brake control
+    ``-(min(a, |v| / dt) / |v|) v`` (zero at rest), then ``a u_j`` for each direction whose one-period
+    swerve keeps ``hypot(v + a u_j dt) <= vcap`` (``v_max (1 + BOUND_RTOL)``; ``vcap < 0``: no cap),
+    when the family has swerves."""
+    vx = state[2]
+    vy = state[3]
+    nd = units.shape[0] if swerves >= 1 else 0
+    keep = np.empty(nd, np.bool_)
+    kept = 0
+    for j in range(nd):
+        ux = a * units[j, 0]
+        uy = a * units[j, 1]
+        ok = vcap < 0.0 or math.hypot(vx + ux * dt, vy + uy * dt) <= vcap
+        keep[j] = ok
+        kept += ok
+    out = np.zeros((1 + kept, 2))
+    s = math.hypot(vx, vy)
+    if s != 0.0:
+        q = -(min(a, s / dt) / s)
+        out[0, 0] = q * vx
+        out[0, 1] = q * vy
+    k = 1
+    for j in range(nd):
+        if keep[j]:
+            out[k, 0] = a * units[j, 0]
+            out[k, 1] = a * units[j, 1]
+            k += 1
+    return out
+
+
+@njit(cache=True, fastmath=False)
 def next_speeds_usable(state, controls, dt, vcap):
     """Each control's next speed ``hypot(v + u dt)`` against ``vcap``: ``(usable (C,), the fastest
     usable speed, its row)`` - the first of equal maxima, as numpy's argmax; row -1 when none is."""

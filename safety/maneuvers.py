@@ -179,16 +179,16 @@ class BrakingManeuvers:
         swerve respects ``v_max`` (if ``e(j, k)`` is in E(s) for some k >= 1, so is ``e(j, 1)``).
         Raises :class:`InvalidInputError` for a malformed or out-of-range state.
         """
-        s = robot.state(state)
-        brake = self.brake_control(robot, s[2:])
-        if self.swerve_steps < 1:
-            return brake[None, :]
-        # every swerve_control(robot, j), in order
-        u = robot.a_max * self._units  # type: ignore[attr-defined]
-        v1 = s[2:][None, :] + u * robot.dt            # the velocity after one period of each
-        keep = np.ones(len(u), bool) if robot.v_max is None else \
-            np.hypot(v1[:, 0], v1[:, 1]) <= robot.v_max * (1.0 + BOUND_RTOL)     # robot.speed_ok, elementwise
-        return np.vstack([brake[None, :], u[keep]])
+        return self.kernel_of(robot, robot.state(state))
+
+    def kernel_of(self, robot: PointMass, s: NDArray[np.float64]) -> NDArray[np.float64]:
+        """:meth:`kernel` for a state ``s`` already validated (a (4,) float array; the schemes' hot
+        path): one compiled pass (:func:`safety._kernel.kernel_point_mass`) - the brake control
+        ``-(min(a_max, |v| / dt) / |v|) v`` as :meth:`brake_control` computes it, then ``a_max u_j`` for each
+        direction whose next speed ``hypot(v + a_max u_j dt) <= v_max (1 + BOUND_RTOL)`` (robot.speed_ok)."""
+        from ._kernel import kernel_point_mass
+        return kernel_point_mass(s, robot.a_max, robot.dt, -1.0 if robot.v_max is None else
+                                 robot.v_max * (1.0 + BOUND_RTOL), self._units, self.swerve_steps)  # type: ignore[attr-defined]
 
 
 def integrate(robot: PointMass, state: NDArray[np.float64], u_first: NDArray[np.float64], ks: NDArray[np.int_],

@@ -34,9 +34,6 @@ from numpy.typing import ArrayLike
 from safety import BrakingManeuvers, HeadingModel, ICSChecker, PointMass, TurningBrakes, WorldModel
 from safety.checker import DEFAULT_MARGIN
 
-from safety.robot import BOUND_RTOL
-
-from ._kernels import kernel_point_mass
 from .base import Decision, Scheme, next_speeds
 
 __all__ = ["ICSAvoid"]
@@ -76,11 +73,8 @@ class ICSAvoid(Scheme):
         s, g = self._inputs(state, goal, world)
         robot, checker = self.robot, self.checker
         fam = checker.maneuvers
-        if type(robot) is PointMass and type(fam) is BrakingManeuvers:   # s is validated: compiled, bit for bit
-            kernel = kernel_point_mass(s, robot.a_max, robot.dt, -1.0 if robot.v_max is None else
-                                       robot.v_max * (1.0 + BOUND_RTOL), fam._units, fam.swerve_steps)  # type: ignore[attr-defined]
-        else:
-            kernel = checker.kernel(s)
+        # s is validated already: the family's unvalidated Kernel(s) (exactly its kernel's rows)
+        kernel = fam.kernel_of(robot, s) if type(fam) is BrakingManeuvers else checker.kernel(s)  # type: ignore[arg-type]
         cands, src = self.ordered_with_source(s, g, kernel)
         scores = np.where(src >= 0, np.nan, 0.0)      # the fallback's ranking, filled in by the scan
         got = checker.first_admissible(s, cands, world, hint=self._hint, scores=scores)

@@ -233,22 +233,25 @@ def _bits(a, b) -> bool:
 @settings(max_examples=300)
 @given(sst.robots(), st.data())
 def test_the_compiled_ordering_and_kernel_are_the_vectorised_ones_bit_for_bit(robot, data):
-    """Scheme.ordered_with_source (schemes._kernels.order_point_mass) and ICS-AVOID's Kernel(s)
-    (kernel_point_mass) are one compiled pass each for the point mass: the same controls in the
+    """Scheme.ordered_with_source (schemes._kernels.order_point_mass) and Kernel(s)
+    (BrakingManeuvers.kernel: safety._kernel.kernel_point_mass) are one compiled pass each for the point mass: the same controls in the
     same order as the vectorised definitions (candidates under v_max, the objective, a stable sort;
     the brake and the swerves under v_max), bit for bit - ties included (a goal on the robot gives
     every candidate of one speed the same cost)."""
-    from schemes._kernels import kernel_point_mass
     from safety.robot import BOUND_RTOL
     fam = S.BrakingManeuvers(data.draw(st.integers(1, 12)), data.draw(st.integers(0, 4)))
     s = data.draw(sst.states(robot, S.WorldModel([])))
     goal = s[:2] if data.draw(st.booleans()) else np.array([data.draw(st.floats(-50, 50)), data.draw(st.floats(-50, 50))])
     sch = schemes.ICSAvoid(robot, fam, rings=data.draw(st.integers(1, 4)), directions=data.draw(st.integers(1, 20)),
                    speed=data.draw(st.floats(0.1, 10.0)) if robot.v_max is None or data.draw(st.booleans()) else None)
-    want_k = fam.kernel(robot, s)
-    got_k = kernel_point_mass(s, robot.a_max, robot.dt, -1.0 if robot.v_max is None else robot.v_max * (1.0 + BOUND_RTOL),
-                              fam._units, fam.swerve_steps)
-    assert _bits(got_k, want_k)
+    # Kernel(s) by its vectorised definition: the brake control, then the swerves under v_max
+    brake = fam.brake_control(robot, s[2:])
+    u = robot.a_max * fam._units
+    v1 = s[2:][None, :] + u * robot.dt
+    keep = np.ones(len(u), bool) if robot.v_max is None else np.hypot(v1[:, 0], v1[:, 1]) <= robot.v_max * (1.0 + BOUND_RTOL)
+    want_k = np.vstack([brake[None, :], u[keep]]) if fam.swerve_steps >= 1 else brake[None, :]
+    got_k = fam.kernel(robot, s)
+    assert _bits(got_k, want_k) and _bits(fam.kernel_of(robot, s), want_k)
     import schemes.base as SB
     for extra in (None, want_k):
         got = sch.ordered_with_source(s, goal, extra)
