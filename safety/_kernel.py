@@ -207,7 +207,7 @@ def _seg_dist(px, py, ax, ay, bx, by):
 
 @njit(cache=True, fastmath=False)
 def _trace_distance(i, px, py, ts, enough, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
-                    seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi):
+                    seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi, qR=0.0, qm=-np.inf):
     """Exact distance (T2) from ``p`` to obstacle ``i``'s trace after ``ts`` - its tail ray, and its
     segments (clipped at ``ts``) unless their bounding box is farther than ``enough``, whose box
     distance (a lower bound above ``enough``) may then stand for it."""
@@ -222,6 +222,8 @@ def _trace_distance(i, px, py, ts, enough, ray_t, ray_o, ray_v, ray_dir, seg_fir
     if s < 0.0:
         s = 0.0
     d = norm(qx - s * ray_dir[i, 0], qy - s * ray_dir[i, 1])
+    if d - qR <= qm:
+        return d
     if seg_count[i] > 0:
         gx = max(box_lo[i, 0] - px, px - box_hi[i, 0], 0.0)
         gy = max(box_lo[i, 1] - py, py - box_hi[i, 1], 0.0)
@@ -272,6 +274,8 @@ def _trace_distance(i, px, py, ts, enough, ray_t, ray_o, ray_v, ray_dir, seg_fir
                         e = _seg_dist(px, py, ax, ay, bx, by)
                         if e < d:
                             d = e
+                            if d - qR <= qm:
+                                return d
             if low < d:
                 d = low
     return d
@@ -361,7 +365,7 @@ def _rest_fails(px, py, ts, R, margin, hot, ray_t, ray_o, ray_v, ray_dir, seg_fi
         if R[i] == -np.inf:
             continue              # the passive notion: nothing to clear at rest
         c = _trace_distance(i, px, py, ts, R[i] + margin, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
-                            box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi) - R[i]
+                            box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi, R[i], margin) - R[i]
         if c <= margin:
             hot[0] = i
             return True, c
@@ -644,7 +648,7 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
 
 
 @njit(cache=True, fastmath=False)
-def _probe(px, py, vx, vy, k, sx, sy, a, dt, m, margin, B, g0, G, w, R, rho, i, gq):
+def _probe(px, py, vx, vy, k, sx, sy, a, dt, m, margin, B, g0, G, w, R, rho, i, gq, period0=0):
     """Is the T1 bound of some interval ``gq - 2 .. gq + 2`` of maneuver "``(sx, sy)`` for ``k`` periods,
     then brake" against obstacle ``i`` at most the margin? The arithmetic of :func:`moving_phase`
     (periods integrated up to the ones holding those intervals), so a True is a genuine failure of
@@ -653,7 +657,7 @@ def _probe(px, py, vx, vy, k, sx, sy, a, dt, m, margin, B, g0, G, w, R, rho, i, 
     h = dt / m
     glo = max(gq - 2, 0)
     ghi = min(gq + 2, G - 2)
-    period = 0
+    period = period0
     while True:
         moving, ux, uy, last = period_control(period, 0, 0.0, 0.0, k, sx, sy, True, vx, vy, a, dt)
         if not moving:
@@ -698,6 +702,26 @@ def _stop_point(px, py, vx, vy, k, sx, sy, a, dt, m, G, period0):
             return px, py, period, False
         px, py, vx, vy = period_end(px, py, vx, vy, ux, uy, dt, last)
         period += 1
+
+
+#: The radius [m] of the ball around :func:`_stop_ball`'s closed-form stop point that holds the
+#: iterated one: ten times the bound on a maneuver's accumulated rounding (T9, safety.limits).
+STOP_BALL = 1e-6
+
+
+@njit(cache=True, fastmath=False)
+def _stop_ball(px, py, vx, vy, a, dt):
+    """Where braking from ``(p, v)`` (``|v| = s > 0``) comes to rest in exact arithmetic, and an upper
+    bound on its periods: ``n = ceil(s / (a dt))`` periods, the first ``n - 1`` at ``a`` (speeds
+    ``s - i a dt``), the last from ``s_l = s - (n - 1) a dt <= a dt`` to rest, so the path runs
+    ``L = dt sum_i s_i - (n - 1) a dt^2 / 2 + s_l dt / 2`` along ``v / s``. The iterated stop point
+    (:func:`_stop_point`, rest snap and rounding) lies within :data:`STOP_BALL` of it and takes at
+    most ``n + 1`` periods (T9; tests/test_kernel.py checks both)."""
+    s = math.hypot(vx, vy)
+    n = math.ceil(s / (a * dt))
+    nf = n - 1.0
+    L = dt * (nf * s - a * dt * (nf * (nf - 1.0) * 0.5)) - nf * (a * dt * dt * 0.5) + (s - nf * a * dt) * (dt * 0.5)
+    return px + (vx / s) * L, py + (vy / s) * L, int(n) + 1
 
 
 @njit(cache=True, fastmath=False)
@@ -786,21 +810,42 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
         if 0 <= oq < N:
             gq = mem[mid, 1]
             pq = (gq + 2) // m       # the last interval the probe may find
+            p_at = min(k, max(gq - 2, 0) // m)   # the swerve periods before the probed ones: their prefix
             if (not latest or pq * dt + (gq + 2 - pq * m) * h <= best_t) and _probe(
-                    state[0], state[1], state[2], state[3], k, ux_sw, uy_sw, a, dt, m, margin, B, g0, G, w, R, rho,
-                    oq, gq):
+                    pre[j, p_at, 0], pre[j, p_at, 1], pre[j, p_at, 2], pre[j, p_at, 3], k, ux_sw, uy_sw, a, dt, m,
+                    margin, B, g0, G, w, R, rho, oq, gq, p_at):
                 continue      # fails (with latest: first failure no later than that interval <= best_t)
         # The rest phase first, when that is likely to decide sooner: after a maneuver that failed
-        # only there (the stop points of neighbouring maneuvers lie on the same future paths), and,
+        # only there (the stop points of neighbouring maneuvers lie on the same future paths), when
+        # this maneuver failed only there from the previous state checked (``mem[id, 0] = -2``), and,
         # with ``latest``, when the maneuver stops no later than the latest failure so far (then only
         # a certified maneuver could beat it). Same verdicts, clearances and failure times.
-        if (rest_first and not latest) or (latest and k * dt <= best_t):
+        at_rest = oq == -2
+        if at_rest and 0 <= mem[mid, 1] < N:
+            hot_rest[0] = mem[mid, 1]
+        if (((rest_first or at_rest) and not latest) or (latest and k * dt <= best_t)) and (
+                pre[j, k, 2] != 0.0 or pre[j, k, 3] != 0.0):
+            # a cheaper proof of the same failure: some obstacle within ``margin - STOP_BALL`` of the
+            # closed-form stop point, on its trace after a time no earlier than the stop (a later
+            # trace is a part of an earlier one) - so within ``margin`` of the iterated stop point
+            qx, qy, np_ = _stop_ball(pre[j, k, 0], pre[j, k, 1], pre[j, k, 2], pre[j, k, 3], a, dt)
+            if (k + np_) * m < G and (not latest or (k + np_) * dt <= best_t):
+                fails, rc = _rest_fails(qx, qy, t0 + (k + np_) * dt, Rr, margin - STOP_BALL, hot_rest, ray_t, ray_o,
+                                        ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a,
+                                        seg_b, ch_first, ch_lo, ch_hi)
+                if fails:
+                    mem[mid, 0] = -2
+                    mem[mid, 1] = hot_rest[0]
+                    continue
+        if ((rest_first or at_rest) and not latest) or (latest and k * dt <= best_t):
             qx, qy, qp, fine = _stop_point(pre[j, k, 0], pre[j, k, 1], pre[j, k, 2], pre[j, k, 3], k, ux_sw, uy_sw,
                                            a, dt, m, G, k)
             if fine and (not latest or qp * dt <= best_t):
                 fails, rc = _rest_fails(qx, qy, t0 + qp * dt, Rr, margin, hot_rest, ray_t, ray_o, ray_v, ray_dir,
                                         seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi)
                 if fails or not min(low, rc) > margin:
+                    mem[mid, 0] = -2
+                    mem[mid, 1] = hot_rest[0] if fails else -1
                     continue          # fails (with latest: no later than t_stop <= best_t)
                 info[0] = -1
                 status, clr, fail_t, px, py, vx, vy, period = moving_phase(
@@ -826,14 +871,16 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
         if status == 2:
             return -2, 0.0, oi, -np.inf   # grid too short (caller grows it)
         if status == 0:
-            rc = _rest_clearance(px, py, t0 + period * dt, Rr, margin, ray_t, ray_o, ray_v, ray_dir, seg_first,
-                                 seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi)
+            fails, rc = _rest_fails(px, py, t0 + period * dt, Rr, margin, hot_rest, ray_t, ray_o, ray_v, ray_dir,
+                                    seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi)
             if rc < clr:
                 clr = rc
             if clr > margin:
                 return oi, clr, oi + 1, np.inf if latest else -np.inf
             fail_t = period * dt
             rest_first = True
+            mem[mid, 0] = -2
+            mem[mid, 1] = hot_rest[0]
         if latest and fail_t > best_t:
             best_t = fail_t
     return -1, -np.inf, order.shape[0], best_t if latest else -np.inf

@@ -1,7 +1,7 @@
 """docs/contract.md §6: the Safe Control Kernel theorem and its corollary, as properties over random worlds."""
 
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import assume, given, settings, strategies as st
 
 import safety as S
 from proofs import ReferenceChecker
@@ -87,6 +87,28 @@ def test_the_compiled_rest_snap_screen_decides_as_zoh_step(parts, dt):
     nvx, nvy = vx + dx, vy + dy            # any v', also one nearly cancelling v
     want = bool(np.hypot(nvx, nvy) <= 1e-12 * (np.hypot(vx, vy) + np.hypot(ux, uy) * dt))
     assert snaps(vx, vy, ux, uy, nvx, nvy, dt) == want
+
+
+@settings(max_examples=400)
+@given(st.floats(-1e4, 1e4), st.floats(-1e4, 1e4), st.floats(0, 2 * np.pi),
+       st.one_of(st.integers(1, 1000).map(float), st.floats(1e-9, 1000.0)),
+       st.sampled_from([0.0, 1e-15, -1e-15, 1e-9, -1e-9]), st.floats(1e-3, 1e3), st.floats(1e-3, 10.0))
+def test_the_closed_form_stop_point_holds_the_iterated_one(px, py, ang, ratio, nudge, a, dt):
+    """The compiled check proves a rest failure cheaply from braking's closed form (safety._kernel.
+    _stop_ball): the iterated stop point (zoh_step's arithmetic, rest snap included) lies within a tenth
+    of STOP_BALL of it, and braking takes at most the periods it bounds - within the limits (at most
+    MAX_PERIODS periods and MAX_HORIZON seconds, speeds up to MAX_SPEED), at speeds that are whole
+    multiples of ``a dt`` (and an ulp or so off), where the period count is decided by rounding."""
+    from safety import limits as LIM
+    from safety._kernel import STOP_BALL, _stop_ball, _stop_point
+    s = ratio * (1.0 + nudge) * a * dt
+    assume(0.0 < s <= LIM.MAX_SPEED and (ratio + 1) * dt <= LIM.MAX_HORIZON)
+    vx, vy = s * np.cos(ang), s * np.sin(ang)
+    assume(vx != 0.0 or vy != 0.0)
+    qx, qy, n = _stop_ball(px, py, vx, vy, a, dt)
+    x, y, periods, fine = _stop_point(px, py, vx, vy, 0, 0.0, 0.0, a, dt, 1, 10 ** 9, 0)
+    assert fine and periods <= n
+    assert np.hypot(x - qx, y - qy) <= STOP_BALL / 10, (x - qx, y - qy)
 
 
 @settings(max_examples=200)

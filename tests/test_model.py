@@ -228,6 +228,25 @@ def test_compiled_rest_distances_with_chunked_boxes_are_exact(seed, vertices, en
                 assert got == exact[i]                      # the same arithmetic, nothing left out
             else:
                 assert enough < got <= ref + 1e-9
+            # the verdict's early exit (qR, qm): stops at a distance d with d - qR <= qm, never misses one
+            R, margin = 0.5, enough - 0.5
+            quick = _kernel._trace_distance(i, float(p[0]), float(p[1]), t0, R + margin, *trace, R, margin)
+            if got - R <= margin:
+                assert quick - R <= margin and quick >= exact[i]
+            else:
+                assert quick == got
+            # a later trace is a part of an earlier one: never nearer (the closed-form stop point's
+            # proof of a rest failure uses a time no earlier than the stop, safety._kernel.check_kernel)
+            later = _kernel.rest_distances(float(p[0]), float(p[1]), t0 + 1.7, *trace)
+            assert later[i] >= exact[i] - 1e-9
+        # the verdict form (first failure, last failing obstacle first) against the clearance
+        Rr = np.full(len(obs), 0.7)
+        clear = _kernel._rest_clearance(float(p[0]), float(p[1]), t0, Rr, 1e-6, *trace)
+        for hot in (-1, 0, len(obs) - 1):
+            fails, c = _kernel._rest_fails(float(p[0]), float(p[1]), t0, Rr, 1e-6, np.array([hot]), *trace)
+            assert fails == (not clear > 1e-6)
+            if not fails:
+                assert c == clear
 
 
 def _fresh(world):
