@@ -438,6 +438,22 @@ def _sample(px, py, vx, vy, ux, uy, tau):
 
 
 @njit(cache=True, fastmath=False)
+def _cull_one(i, px, py, S, D, g0, G, B, w, R, rho, margin, h):
+    """:func:`cull`'s bound for obstacle ``i`` (stopping once it is at most the margin)."""
+    lb = np.inf
+    e_prev = norm(B[i, g0, 0] - px, B[i, g0, 1] - py) - rho[i, g0]
+    for g in range(1, G):
+        e = norm(B[i, g0 + g, 0] - px, B[i, g0 + g, 1] - py) - rho[i, g0 + g] - min(S * (g * h), D)
+        b = 0.5 * (e_prev + e - (S + w[i]) * h) - R[i]
+        e_prev = e
+        if b < lb:
+            lb = b
+            if lb <= margin:
+                break
+    return lb
+
+
+@njit(cache=True, fastmath=False)
 def cull(px, py, S, D, g0, G, B, w, R, rho, margin, h, act):
     """Broad phase (T8) for every path from ``p`` whose speed stays ``<= S`` and whose displacement
     stays ``<= D``: on the samples ``g = 0 .. G-1`` (grid columns ``g0 + g``),
@@ -450,16 +466,76 @@ def cull(px, py, S, D, g0, G, B, w, R, rho, margin, h, act):
     n = 0
     low = np.inf
     for i in range(N):
-        lb = np.inf
-        e_prev = norm(B[i, g0, 0] - px, B[i, g0, 1] - py) - rho[i, g0]
-        for g in range(1, G):
-            e = norm(B[i, g0 + g, 0] - px, B[i, g0 + g, 1] - py) - rho[i, g0 + g] - min(S * (g * h), D)
-            b = 0.5 * (e_prev + e - (S + w[i]) * h) - R[i]
-            e_prev = e
-            if b < lb:
-                lb = b
-                if lb <= margin:
-                    break
+        lb = _cull_one(i, px, py, S, D, g0, G, B, w, R, rho, margin, h)
+        if lb > margin:
+            if lb < low:
+                low = lb
+        else:
+            act[n] = i
+            n += 1
+    return n, low
+
+
+@njit(cache=True, fastmath=False)
+def window_boxes(B, rho, g0, G):
+    """Each obstacle's box over grid columns ``g0 .. g0 + G - 1`` and its largest radius growth there:
+    rows ``(x_lo, y_lo, x_hi, y_hi, rho_max)`` (exact: extremes of copies), for :func:`cull_boxed`."""
+    N = B.shape[0]
+    out = np.empty((N, 5))
+    for i in range(N):
+        xlo = np.inf
+        ylo = np.inf
+        xhi = -np.inf
+        yhi = -np.inf
+        r = 0.0
+        for g in range(g0, g0 + G):
+            xlo = min(xlo, B[i, g, 0])
+            ylo = min(ylo, B[i, g, 1])
+            xhi = max(xhi, B[i, g, 0])
+            yhi = max(yhi, B[i, g, 1])
+            r = max(r, rho[i, g])
+        out[i, 0] = xlo
+        out[i, 1] = ylo
+        out[i, 2] = xhi
+        out[i, 3] = yhi
+        out[i, 4] = r
+    return out
+
+
+#: What :func:`cull_boxed`'s box bound gives away against the rounding of :func:`cull`'s own
+#: bounds [m] (those round within ~1e-10 m inside the limits, T9).
+BOX_SLACK = 1e-6
+
+
+@njit(cache=True, fastmath=False)
+def cull_boxed(px, py, S, D, g0, G, B, w, R, rho, margin, h, act, wb):
+    """:func:`cull`'s result, exactly, with fewer bounds computed: with ``wb`` the obstacles' boxes over
+    (at least) the columns :func:`cull` reads (:func:`window_boxes`), every one of obstacle ``i``'s
+    sample bounds is at least ``LB_i = |p - box_i| - rho_max_i - D - (S + w_i) h / 2 - R_i`` (each
+    ``e_g >= |p - box_i| - rho_max_i - D``), less :data:`BOX_SLACK` for rounding. An obstacle with
+    ``LB_i`` above the margin and no less than the least bound kept out so far is left out without
+    its bound: it is left out by :func:`cull` too, and cannot lower the least bound it reports. The
+    obstacle of least ``LB_i`` above the margin is bounded first, so that most of the others can be."""
+    N = R.shape[0]
+    lbs = np.empty(N)
+    seed = -1
+    seed_lb = np.inf
+    for i in range(N):
+        gx = max(wb[i, 0] - px, px - wb[i, 2], 0.0)
+        gy = max(wb[i, 1] - py, py - wb[i, 3], 0.0)
+        lbs[i] = norm(gx, gy) - wb[i, 4] - D - 0.5 * (S + w[i]) * h - R[i] - BOX_SLACK
+        if lbs[i] > margin and (seed < 0 or lbs[i] < lbs[seed]):
+            seed = i
+    low = np.inf
+    if seed >= 0:
+        seed_lb = _cull_one(seed, px, py, S, D, g0, G, B, w, R, rho, margin, h)
+        if seed_lb > margin:
+            low = seed_lb
+    n = 0
+    for i in range(N):
+        if lbs[i] > margin and lbs[i] >= low:
+            continue
+        lb = seed_lb if i == seed else _cull_one(i, px, py, S, D, g0, G, B, w, R, rho, margin, h)
         if lb > margin:
             if lb < low:
                 low = lb
@@ -741,7 +817,7 @@ def reach(speed, a, dt, vmax, kmax):
 @njit(cache=True, fastmath=False)
 def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0, w, R, rho, Rr, has_ws, ws, st,
                  ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi,
-                 mem, latest=False):
+                 mem, wb, latest=False):
     """Return (index into order of the first certified maneuver or -1, its clearance, maneuvers evaluated,
     latest failure time) for ``state`` at model time ``t0`` (grid column ``g0``; ``G`` samples from there
     bound every maneuver). ``rho``: the radii's growth on the grid; ``Rr``: ``r_A +`` each obstacle's
@@ -795,7 +871,10 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
     rest_first = False
     for oi in range(order.shape[0]):
         if not culled and oi > 0:
-            nact, low = cull(state[0], state[1], S, D, g0, G, B, w, R, rho, margin, h, act)
+            if wb.shape[0] == N:
+                nact, low = cull_boxed(state[0], state[1], S, D, g0, G, B, w, R, rho, margin, h, act, wb)
+            else:
+                nact, low = cull(state[0], state[1], S, D, g0, G, B, w, R, rho, margin, h, act)
             culled = True
         j = order[oi, 0]
         k = order[oi, 1]
@@ -893,10 +972,15 @@ def check_batch(states, Gs, a, dt, vmax, rad, m, margin, units, order, B, g0, t0
     """:func:`check_kernel` for every row of ``states`` ``(C, 4)`` in one call (``Gs[c]``: the samples
     that bound row c's maneuvers), in order, sharing ``mem``: ``out_idx[c]``, ``out_clr[c]``,
     ``out_n[c]`` as check_kernel returns them (index -2: the grid is too short for that row)."""
+    Gw = 0
+    for c in range(states.shape[0]):
+        Gw = max(Gw, min(Gs[c], B.shape[1] - g0))
+    wb = window_boxes(B, rho, g0, Gw) if states.shape[0] > 1 else np.empty((0, 5))
     for c in range(states.shape[0]):
         idx, clr, n, late = check_kernel(states[c], a, dt, vmax, rad, m, margin, units, order, B, g0, Gs[c], t0, w,
                                          R, rho, Rr, has_ws, ws, st, ray_t, ray_o, ray_v, ray_dir, seg_first,
-                                         seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi, mem, False)
+                                         seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi, mem, wb,
+                                         False)
         out_idx[c] = idx
         out_clr[c] = clr
         out_n[c] = n
@@ -929,6 +1013,7 @@ def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, r
     mem = np.full((units.shape[0] * (kmax + 1), 2), -1)   # where each maneuver failed last (shared)
     act = np.arange(N)
     checked = 0
+    wb = np.empty((0, 5))
     for c in range(controls.shape[0]):
         if not usable[c]:
             continue
@@ -949,10 +1034,12 @@ def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, r
         nx, ny, nvx, nvy = period_end(state[0], state[1], state[2], state[3], ux, uy, dt, False)
         s1 = np.array([nx, ny, nvx, nvy])
         checked += 1
+        if checked == 2:         # a scan past its first next state: the boxes of the checks' window
+            wb = window_boxes(B, rho, m, min(G, B.shape[1] - m))
         lat = want[c] and status == 0
         idx, clr, n, late = check_kernel(s1, a, dt, vmax, rad, m, margin, units, order, B, m, G, dt, w1, R, rho, Rr, has_ws,
                                          ws, st, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
-                                         seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi, mem, lat)
+                                         seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi, mem, wb, lat)
         if idx == -2:
             return -2, -1, 0.0, 0.0, checked
         if want[c] and status == 0:

@@ -53,6 +53,9 @@ __all__ = ["ICSChecker", "Verdict", "DEFAULT_MARGIN", "DEFAULT_SUBSTEPS"]
 DEFAULT_MARGIN = LIM.MIN_MARGIN
 #: Samples per control period for the Lipschitz bound (h = dt / substeps).
 DEFAULT_SUBSTEPS = 4
+#: No window boxes: a single compiled check culls with every sample (safety._kernel.cull_boxed pays
+#: off only across the many checks of a scan or a batch, which build their own).
+_NO_BOXES = np.empty((0, 5))
 
 
 @dataclass(frozen=True)
@@ -538,7 +541,7 @@ class ICSChecker:
         # kernel is compiled once, not once per type (first call: docs/choices.md)
         idx, clr, n, late = _kernel.check_kernel(np.array(s), robot.a_max, robot.dt, vmax, robot.radius, m, self.margin, fam._units,  # type: ignore[attr-defined, call-arg]
                                          order, B, at * m, periods * m + 1, at * robot.dt, w, R, rho, Rr, has_ws, wsa, sti, *trace,
-                                         self._mem, latest)
+                                         self._mem, _NO_BOXES, latest)
         if idx == -2:  # pragma: no cover - the period bound above is generous
             return None
         if latest:

@@ -303,3 +303,32 @@ def test_the_fresh_models_compiled_preparation_is_the_stepwise_one_bit_for_bit(w
         assert _same_bits(a, b), key
     taken = bool(world.obstacles) and all(type(o) in (S.LinearPrediction, S.SampledPrediction) for o in world.obstacles)
     assert len(calls) == (1 if taken else 0)      # the compiled preparation ran exactly where it applies
+
+
+@settings(max_examples=200)
+@given(st.one_of(sst.worlds(max_obstacles=12, max_speed=6.0),
+                 sst.worlds(max_obstacles=8, growth=(0.0, 1.5), uncapped=True)), st.data())
+def test_the_boxed_broad_phase_is_the_broad_phase_bit_for_bit(world, data):
+    """safety._kernel.cull_boxed (the scans' and batches' broad phase: a box bound per obstacle over
+    the checks' window, a sample bound only where the box cannot decide) keeps the same obstacles, in
+    the same order, and reports the same least bound of those left out as cull, bit for bit - with
+    growing radii, boxes over a longer window than the check reads, any margin."""
+    from safety import _kernel
+    if not world.obstacles:
+        return
+    robot = S.PointMass(0.3, 2.0, 0.1, data.draw(st.sampled_from([1.5, 4.0])))
+    periods = data.draw(st.integers(2, 30))
+    B, w, R, rho = S.ICSChecker(robot)._compiled_world(world, periods + 1)[:4]
+    g0 = data.draw(st.integers(0, 4))
+    G = min(periods * 4 + 1, B.shape[1] - g0)
+    Gw = data.draw(st.integers(G, B.shape[1] - g0))
+    wb = _kernel.window_boxes(B, rho, g0, Gw)
+    o = data.draw(st.sampled_from(list(world.obstacles)))
+    p = o.position(0.0) + np.array(data.draw(st.tuples(st.floats(-6, 6), st.floats(-6, 6))))
+    S_, D_ = _kernel.reach(data.draw(st.floats(0.0, 1.5)), robot.a_max, robot.dt, robot.v_max, data.draw(st.integers(0, 8)))
+    margin = data.draw(st.sampled_from([1e-6, 0.05, 1.0, -0.5]))
+    act1, act2 = np.full(len(R), -1), np.full(len(R), -1)
+    n1, low1 = _kernel.cull(float(p[0]), float(p[1]), S_, D_, g0, G, B, w, R, rho, margin, 0.025, act1)
+    n2, low2 = _kernel.cull_boxed(float(p[0]), float(p[1]), S_, D_, g0, G, B, w, R, rho, margin, 0.025, act2, wb)
+    assert n1 == n2 and np.array_equal(act1, act2)
+    assert np.float64(low1).tobytes() == np.float64(low2).tobytes()
