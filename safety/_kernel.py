@@ -801,6 +801,34 @@ def _stop_ball(px, py, vx, vy, a, dt):
 
 
 @njit(cache=True, fastmath=False)
+def _rest_probe(px, py, vx, vy, k, a, dt, m, G, t0, latest, best_t, Rr, margin, i, ray_t, ray_o, ray_v, ray_dir,
+                seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi):
+    """Does maneuver "``k`` swerve periods, then brake", at ``(p, v)`` after its swerve (the prefix
+    ``pre[j, k]`` of :func:`check_kernel`), fail at rest against obstacle ``i`` - proved without
+    integrating the brake? At rest already (``v = 0``): the exact rest test at ``p`` from ``t0 + k dt``.
+    Else a cheaper proof of the same failure: obstacle ``i``'s trace after a time no earlier than the
+    stop, ``t0 + (k + n) dt`` (a later trace is a part of an earlier one), within ``margin -
+    STOP_BALL`` of the closed-form stop point (:func:`_stop_ball`), so within ``margin`` of the
+    iterated one; and the path fits the grid (``(k + n) m < G``), as :func:`_stop_point` then finds.
+    With ``latest``, only a stop no later than ``best_t`` counts. True is a genuine failure; False
+    proves nothing."""
+    if Rr[i] == -np.inf:
+        return False              # the passive notion: nothing to clear at rest
+    if vx == 0.0 and vy == 0.0:
+        ts = t0 + k * dt
+        mg = margin
+    else:
+        px, py, n = _stop_ball(px, py, vx, vy, a, dt)
+        if not ((k + n) * m < G and (not latest or (k + n) * dt <= best_t)):
+            return False
+        ts = t0 + (k + n) * dt
+        mg = margin - STOP_BALL
+    d = _trace_distance(i, px, py, ts, Rr[i] + mg, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
+                        seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi, Rr[i], mg)
+    return d - Rr[i] <= mg
+
+
+@njit(cache=True, fastmath=False)
 def reach(speed, a, dt, vmax, kmax):
     """Bounds (S, D) on the speed and the displacement of every maneuver of E(s) from a state of
     ``speed``: swerve period ends are ``<= v_max`` (admission) or ``<= |v| + k a dt``; a speed is
@@ -894,29 +922,25 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
                     pre[j, p_at, 0], pre[j, p_at, 1], pre[j, p_at, 2], pre[j, p_at, 3], k, ux_sw, uy_sw, a, dt, m,
                     margin, B, g0, G, w, R, rho, oq, gq, p_at):
                 continue      # fails (with latest: first failure no later than that interval <= best_t)
+        # A remembered rest failure (``mem[id] = (-2, i)``: from the previous state checked - a
+        # neighbouring one in a scan - this maneuver failed only at rest, against obstacle i) is probed
+        # like a remembered interval: obstacle i alone, at the maneuver's stop point (:func:`_rest_probe`).
+        # So is the last obstacle that failed a rest phase in this check, where the rest phase goes first.
+        hot = mem[mid, 1] if oq == -2 else -1
+        if hot < 0 and ((rest_first and not latest) or (latest and k * dt <= best_t)):
+            hot = hot_rest[0]
+        if 0 <= hot < N and (not latest or k * dt <= best_t) and _rest_probe(
+                pre[j, k, 0], pre[j, k, 1], pre[j, k, 2], pre[j, k, 3], k, a, dt, m, G, t0, latest, best_t, Rr, margin,
+                hot, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b,
+                ch_first, ch_lo, ch_hi):
+            mem[mid, 0] = -2
+            mem[mid, 1] = hot
+            continue          # fails (with latest: no later than its stop, itself no later than best_t)
         # The rest phase first, when that is likely to decide sooner: after a maneuver that failed
-        # only there (the stop points of neighbouring maneuvers lie on the same future paths), when
-        # this maneuver failed only there from the previous state checked (``mem[id, 0] = -2``), and,
+        # only there (the stop points of neighbouring maneuvers lie on the same future paths), and,
         # with ``latest``, when the maneuver stops no later than the latest failure so far (then only
         # a certified maneuver could beat it). Same verdicts, clearances and failure times.
-        at_rest = oq == -2
-        if at_rest and 0 <= mem[mid, 1] < N:
-            hot_rest[0] = mem[mid, 1]
-        if (((rest_first or at_rest) and not latest) or (latest and k * dt <= best_t)) and (
-                pre[j, k, 2] != 0.0 or pre[j, k, 3] != 0.0):
-            # a cheaper proof of the same failure: some obstacle within ``margin - STOP_BALL`` of the
-            # closed-form stop point, on its trace after a time no earlier than the stop (a later
-            # trace is a part of an earlier one) - so within ``margin`` of the iterated stop point
-            qx, qy, np_ = _stop_ball(pre[j, k, 0], pre[j, k, 1], pre[j, k, 2], pre[j, k, 3], a, dt)
-            if (k + np_) * m < G and (not latest or (k + np_) * dt <= best_t):
-                fails, rc = _rest_fails(qx, qy, t0 + (k + np_) * dt, Rr, margin - STOP_BALL, hot_rest, ray_t, ray_o,
-                                        ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a,
-                                        seg_b, ch_first, ch_lo, ch_hi)
-                if fails:
-                    mem[mid, 0] = -2
-                    mem[mid, 1] = hot_rest[0]
-                    continue
-        if ((rest_first or at_rest) and not latest) or (latest and k * dt <= best_t):
+        if (rest_first and not latest) or (latest and k * dt <= best_t):
             qx, qy, qp, fine = _stop_point(pre[j, k, 0], pre[j, k, 1], pre[j, k, 2], pre[j, k, 3], k, ux_sw, uy_sw,
                                            a, dt, m, G, k)
             if fine and (not latest or qp * dt <= best_t):

@@ -111,6 +111,45 @@ def test_the_closed_form_stop_point_holds_the_iterated_one(px, py, ang, ratio, n
     assert np.hypot(x - qx, y - qy) <= STOP_BALL / 10, (x - qx, y - qy)
 
 
+@settings(max_examples=400)
+@given(st.floats(0.0, 3.0), st.floats(0, 2 * np.pi), st.integers(0, 4), st.floats(0.0, 3.0), st.floats(0.0, 6.0),
+       st.floats(0, 2 * np.pi), st.floats(0.1, 1.0), st.floats(-8.0, 3.0), st.floats(-0.2, 0.2), st.booleans())
+def test_a_rest_probe_proves_only_genuine_rest_failures(speed, ang, k, t0, o_speed, o_ang, o_rad, when, off, latest):
+    """safety._kernel._rest_probe (a remembered rest failure, tested at braking's closed-form stop
+    point) says "fails" only when the maneuver's iterated stop point really is within the margin of
+    the obstacle's trace after the real stop time: one linear obstacle passes the closed-form stop
+    point at distance ``r_rest + off`` at a time before, at or after the stop (``when``, in periods
+    from the stop), so a probe that used an earlier time or a looser radius would be caught."""
+    from safety import _kernel
+    robot = S.PointMass(0.3, 2.0, 0.1, None)
+    a, dt, m = robot.a_max, robot.dt, 4
+    px, py, vx, vy = 10.0, 20.0, speed * np.cos(ang), speed * np.sin(ang)
+    if speed > 0:
+        qx, qy, n = _kernel._stop_ball(px, py, vx, vy, a, dt)
+    else:
+        qx, qy, n = px, py, 0
+    t_stop = t0 + (k + n) * dt
+    tau = max(t_stop + when * dt, 0.0)
+    vo = o_speed * np.array([np.cos(o_ang), np.sin(o_ang)])
+    r_rest = robot.radius + o_rad
+    b_tau = np.array([qx, qy]) + (r_rest + off) * np.array([-np.sin(o_ang), np.cos(o_ang)])
+    world = S.WorldModel([S.LinearPrediction(b_tau - vo * tau, vo, o_rad)])
+    chk = S.ICSChecker(robot)
+    cw = chk._compiled_world(world, k + n + 30)
+    Rr, trace = cw[4], cw[-1]
+    G = (k + n + 20) * m
+    margin = 1e-6
+    best_t = (k + n + 1) * dt if latest else -np.inf
+    got = _kernel._rest_probe(px, py, vx, vy, k, a, dt, m, G, t0, latest, best_t, Rr, margin, 0, *trace)
+    x, y, periods, fine = _kernel._stop_point(px, py, vx, vy, k, 0.0, 0.0, a, dt, m, G, k)
+    d = float(world.obstacles[0].trace_distances(np.array([[x, y]]), np.array([t0 + periods * dt]))[0])
+    if got:
+        assert fine and d - Rr[0] <= margin, (d - Rr[0], x - qx, y - qy)
+        assert not latest or periods * dt <= best_t
+    elif d - Rr[0] <= -0.01 and tau >= t0 + (k + n + 1) * dt and not latest:
+        raise AssertionError("a clear rest failure on the trace after the stop was not proved")
+
+
 @settings(max_examples=200)
 @given(sst.robots(), sst.worlds(max_speed=8.0), st.data())
 def test_certify_accepts_the_witness_first_control(robot, world, data):
