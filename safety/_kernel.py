@@ -122,17 +122,19 @@ def grid_positions(t, kind, first, count, xp, fx, fy, par):
 
 @njit(cache=True, fastmath=False)
 def pack_motion(kind, first, count, xp, fx, fy, par):
-    """The packed traces of linear and sampled predictions (``safety.checker._Pack``) from a model's
-    motion arrays (:func:`grid_positions`' layout), in one pass: a sampled trace's segments are its
-    consecutive knots (travelled during ``[xp[q], xp[q + 1]]``), then the tail ray from the last
-    knot; a linear one is a ray from ``t = 0``. Returns ``(ta, tb, a, b, starts, counts, owners,
+    """The packed traces of the built-in predictions (``safety.checker._Pack``) from a model's
+    motion arrays (:func:`grid_positions`' layout), in one pass, as their ``trace_pieces``: a sampled
+    trace's segments are its consecutive knots (travelled during ``[xp[q], xp[q + 1]]``), then the
+    tail ray from the last knot; a linear one is a ray from ``t = 0``; a periodic one is every edge of
+    its closed path, always ahead (``-inf, inf``), and a motionless ray at the first vertex - or, not
+    moving, the one point ``b(0)`` and no edge. Returns ``(ta, tb, a, b, starts, counts, owners,
     box_lo, box_hi, ray_t, ray_o, ray_v)``: the boxes are each obstacle's segment end points'
     extremes (exact: a minimum of copies)."""
     N = kind.shape[0]
     S = 0
     K = 0
     for i in range(N):
-        if count[i] >= 2:
+        if count[i] >= 2 and not (kind[i] == 2 and par[i, 1] == 0.0):
             S += count[i] - 1
             K += 1
     ta = np.empty(S)
@@ -151,6 +153,9 @@ def pack_motion(kind, first, count, xp, fx, fy, par):
     k = 0
     for i in range(N):
         n = count[i] - 1 if count[i] >= 2 else 0
+        periodic = kind[i] == 2
+        if periodic and par[i, 1] == 0.0:
+            n = 0                   # a motionless periodic prediction: its trace is one point
         if n > 0:
             starts[k] = s
             counts[k] = n
@@ -161,8 +166,8 @@ def pack_motion(kind, first, count, xp, fx, fy, par):
             hy = -np.inf
             for q in range(n):
                 j = first[i] + q
-                ta[s + q] = xp[j]
-                tb[s + q] = xp[j + 1]
+                ta[s + q] = -np.inf if periodic else xp[j]
+                tb[s + q] = np.inf if periodic else xp[j + 1]
                 a[s + q, 0] = fx[j]
                 a[s + q, 1] = fy[j]
                 b[s + q, 0] = fx[j + 1]
@@ -182,6 +187,13 @@ def pack_motion(kind, first, count, xp, fx, fy, par):
             ray_t[i] = xp[last]
             ray_o[i, 0] = fx[last]
             ray_o[i, 1] = fy[last]
+        elif periodic and n > 0:
+            ray_o[i, 0] = fx[first[i]]      # the first vertex, with a motionless ray
+            ray_o[i, 1] = fy[first[i]]
+        elif periodic:                      # the one point b(0), at arc phase mod length
+            x = par[i, 0] % par[i, 2]
+            ray_o[i, 0], j = _interp_at(x, xp, fx, first[i], first[i] + count[i], -1)
+            ray_o[i, 1] = _interp_at(x, xp, fy, first[i], first[i] + count[i], j)[0]
         else:
             ray_o[i, 0] = par[i, 1]
             ray_o[i, 1] = par[i, 2]
@@ -1146,7 +1158,7 @@ def next_speeds_usable(state, controls, dt, vcap):
 
 @njit(cache=True, fastmath=False)
 def prepare_world(P, dt, m, kind, first, count, xp, fx, fy, par, scal, t1, r_robot, passive):
-    """A fresh model of linear and sampled predictions made ready for the compiled engine in one pass
+    """A fresh model of built-in predictions made ready for the compiled engine in one pass
     (``ICSChecker._compiled_world``), with exactly the arithmetic of the steps it replaces: the grid
     ``t = p dt + i h`` (``h = dt / m``, P periods, then ``P dt``), the centres on it
     (:func:`grid_positions`), the speed bounds plus growth ``base_w + g``, the radii's growth

@@ -438,12 +438,12 @@ class ICSChecker:
         return out
 
     def _prepare_fresh(self, world: WorldModel, periods: int) -> None:
-        """A fresh model of linear and sampled predictions only: what :meth:`_frame` and
+        """A fresh model of built-in predictions (linear, sampled, periodic): what :meth:`_frame` and
         :meth:`_compiled_world` would compute for it - the grid of at least ``periods`` periods, the
         packed traces, the growth rates, the kernel's trace data and the speed bounds from ``dt`` on -
         in one compiled pass (:func:`safety._kernel.prepare_world`, the same arithmetic, bit for bit)
-        and put in the model's cache, where they then find it. Any other model (another kind, or
-        something cached already) is left to them."""
+        and put in the model's cache, where they then find it. Any other model (a user-defined kind,
+        or something cached already) is left to them."""
         c = world._cache
         dt, m = self.robot.dt, self.substeps
         if ("grid", dt, m) in c or "pack" in c or "kernel" in c or not world.obstacles:
@@ -456,8 +456,7 @@ class ICSChecker:
             return
         if not rows:                         # the motion was cached already: the scalars alone
             _motion(world, rows)
-        if len(rows) != len(world.obstacles):   # a periodic prediction: no scalars, no packed traces here
-            return
+        assert len(rows) == len(world.obstacles)   # the built-in kinds, each with its scalars
         P = max(periods, 32)                 # as _frame makes a fresh grid
         # ignore: mypy cannot match ``*motion`` followed by more arguments (as in _check_compiled)
         t, pos, w, rho, rad, g, Rr, pk, trace, w1 = _kernel.prepare_world(  # type: ignore[call-arg]

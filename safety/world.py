@@ -805,9 +805,10 @@ class WorldModel:
 def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
     """The motion of every obstacle as flat arrays for :func:`safety._kernel.grid_positions`, or
     ``None`` when some prediction is not one of the built-in kinds (exact types: a subclass may
-    override ``positions``). ``scalars``: a list that gets, for each linear or sampled prediction,
+    override ``positions``). ``scalars``: a list that gets, for each prediction,
     ``(speed_bound, radius, growth, max_radius - radius or inf, tail speed or 0, rest_radius)`` (the
-    compiled engine's fresh preparation reads them in the same pass)."""
+    compiled engine's fresh preparation reads them in the same pass; a periodic prediction's tail
+    speed is 0, its speed bound holds from any time on)."""
     obs = world.obstacles
     N = len(obs)
     kinds: list[int] = []
@@ -846,6 +847,10 @@ def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
             knots.append(o._cum)  # type: ignore[attr-defined]
             vals.append(o._closed)  # type: ignore[attr-defined]
             counts.append(o._cum.shape[0])  # type: ignore[attr-defined]
+            if scalars is not None:
+                r, mr = o.radius, o.max_radius
+                scalars.append((o.speed_bound, r, float(o.growth), math.inf if mr is None else mr - r, 0.0,
+                                o.rest_radius))
         else:
             return None
     kind = np.array(kinds, np.int64)

@@ -266,13 +266,15 @@ def _same_bits(a, b) -> bool:
 @settings(max_examples=150)
 @given(st.one_of(sst.worlds(max_obstacles=7, kinds=("linear", "sampled")),
                  sst.worlds(max_obstacles=7, kinds=("linear", "sampled"), growth=(0.0, 1.5), uncapped=True),
+                 sst.worlds(max_obstacles=7), sst.worlds(max_obstacles=7, growth=(0.0, 1.5), uncapped=True),
                  sst.worlds(max_obstacles=5, max_polygons=2)),
        st.integers(1, 90), st.sampled_from(["ics", "passive"]), st.sampled_from([0.05, 0.1, 0.25]))
 def test_the_fresh_models_compiled_preparation_is_the_stepwise_one_bit_for_bit(world, periods, notion, dt):
     """ICSChecker._prepare_fresh (one compiled pass, safety._kernel.prepare_world) fills the model's
     cache with what _frame, _Pack.build, _compiled_world and _speeds_from compute step by step: the
     grid, the centres, the speed bounds, the radii's growth, the packed traces, the kernel's trace
-    data (chunk boxes included) and the speed bounds from dt on - every array bit for bit."""
+    data (chunk boxes included) and the speed bounds from dt on - every array bit for bit, for every
+    built-in kind (periodic ones against their own trace_pieces, moving or not)."""
     from safety import checker as CK
     chk = S.ICSChecker(S.PointMass(0.4, 2.0, dt, 3.0), notion=notion)
     from safety import _kernel as K
@@ -301,7 +303,7 @@ def test_the_fresh_models_compiled_preparation_is_the_stepwise_one_bit_for_bit(w
             assert isinstance(a, CK._Pack)
             a, b = dataclasses.astuple(a), dataclasses.astuple(b)
         assert _same_bits(a, b), key
-    taken = bool(world.obstacles) and all(type(o) in (S.LinearPrediction, S.SampledPrediction) for o in world.obstacles)
+    taken = bool(world.obstacles)
     assert len(calls) == (1 if taken else 0)      # the compiled preparation ran exactly where it applies
 
 
