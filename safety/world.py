@@ -892,9 +892,20 @@ def _canonical(x, out: list) -> None:
         out.append(b"f" + np.float64(x).astype("<f8").tobytes())
 
 
+#: ``b"a" + str(shape).encode()`` of the shapes seen (a digest writes a few per obstacle; formatting
+#: the tuple was a third of :func:`_arr`'s time). Bounded: shapes beyond it are formatted each time.
+_SHAPE_TAGS: dict[tuple, bytes] = {}
+
+
 def _arr(x) -> bytes:
+    """``_canonical``'s bytes of one array of numbers: ``a(shape)`` then its little-endian float64s."""
     a = np.asarray(x, dtype="<f8")
-    return b"a" + str(a.shape).encode() + a.tobytes()
+    tag = _SHAPE_TAGS.get(a.shape)
+    if tag is None:
+        tag = b"a" + str(a.shape).encode()
+        if len(_SHAPE_TAGS) < 4096:
+            _SHAPE_TAGS[a.shape] = tag
+    return tag + a.tobytes()
 
 
 def _flt(x) -> bytes:
