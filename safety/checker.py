@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import Any, Sequence, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -43,7 +43,7 @@ from . import _bodies
 from .model import HeadingModel
 from .robot import PointMass
 from .turning import TurningBrakes
-from .world import SampledPrediction, WorldModel, _motion
+from .world import Prediction, SampledPrediction, WorldModel, _motion, is_builtin
 
 __all__ = ["ICSChecker", "Verdict", "DEFAULT_MARGIN", "DEFAULT_SUBSTEPS"]
 
@@ -577,11 +577,6 @@ class ICSChecker:
         if fastest < 0:
             self._needs_rest(world)
             return -1, None, float("-inf"), 0
-        still = np.full(controls.shape[0], -np.inf)
-        if state[2] == 0.0 and state[3] == 0.0:
-            rest = np.all(controls == 0.0, axis=1)
-            if rest.any():
-                still[rest] = self._still(state, world)
         periods = self._periods(top)
         if not (periods <= LIM.MAX_PERIODS and periods * robot.dt <= LIM.MAX_HORIZON):
             self._in_range(state + np.array([0.0, 0.0, *(controls[fastest] * robot.dt)]))
@@ -590,6 +585,11 @@ class ICSChecker:
         if cw is None:
             return None
         B, w, R, rho, Rr, has_ws, wsa, sti, trace = cw
+        still = np.full(controls.shape[0], -np.inf)
+        if state[2] == 0.0 and state[3] == 0.0:
+            rest = np.all(controls == 0.0, axis=1)
+            if rest.any():      # the grid's first column is every centre at t = 0 (a broad phase)
+                still[rest] = self._still(state, world, (B[:, 0], w, Rr) if self.notion == "ics" else None)
         w1 = _speeds_from(world, robot.dt)
         order = self._order(hint)
         m = self.substeps
@@ -659,14 +659,14 @@ class ICSChecker:
             clr = np.where(still, np.maximum(clr, self._still(state, world)), clr)
         return clr
 
-    def _still(self, state: NDArray[np.float64], world: WorldModel) -> float:
+    def _still(self, state: NDArray[np.float64], world: WorldModel, near: tuple | None = None) -> float:
         """The transition clearance of a robot at rest that stays at rest for a period: the exact
-        window clearance (:func:`stationary_clearance`); under the passive notion only the walls' (the
-        robot does not move, so no collision with an obstacle during it is the robot's, but it must
-        be inside the workspace, docs/contract.md §12.2)."""
+        window clearance (:func:`stationary_clearance`, with the broad phase ``near`` when given); under
+        the passive notion only the walls' (the robot does not move, so no collision with an obstacle
+        during it is the robot's, but it must be inside the workspace, docs/contract.md §12.2)."""
         if self.notion == "passive":
             return wall_clearance(self.robot.radius, state[:2], world)
-        return stationary_clearance(self.robot, state[:2], world, self.robot.dt)
+        return stationary_clearance(self.robot, state[:2], world, self.robot.dt, near)
 
     def plan_clearances(self, plan: ManeuverPlan, world: WorldModel, rest: bool = True) -> NDArray[np.float64]:
         """Clearance lower bounds [m] of every row of ``plan`` (no early exit), shape (M,); ``rest=False``
@@ -1165,13 +1165,35 @@ def static_rest(statics: tuple, points: np.ndarray, radius: float, cache: dict |
     return statics_clearance(statics, np.asarray(points, float).reshape(-1, 2), pad, cache) - radius
 
 
-def stationary_clearance(robot: PointMass, point: NDArray[np.float64], world: WorldModel, T: float) -> float:
+#: What :func:`stationary_clearance`'s broad phase gives away against rounding [m] (the exact distances
+#: round within ~1e-10 m inside the limits, T9).
+_NEAR_SLACK = 1e-6
+
+
+def stationary_clearance(robot: PointMass, point: NDArray[np.float64], world: WorldModel, T: float,
+                         near: tuple | None = None) -> float:
     """Clearance of a robot resting at ``point`` during ``[0, T]``: each obstacle's path over the window
     is a polyline (between its breakpoints), so point-segment distances are exact; a growing disk is
     taken at its radius at ``T`` (its largest on the window: exact without growth, a lower bound with
-    it); ``-inf`` if a prediction gives no breakpoints (the caller keeps its Lipschitz bound)."""
+    it); ``-inf`` if a prediction gives no breakpoints (the caller keeps its Lipschitz bound).
+
+    ``near = (b0, w, rr)``: each obstacle's centre at ``t = 0``, a bound on its speed plus growth rate
+    and ``r_A +`` its largest radius ever (the compiled engine's grid column 0, ``w`` and rest radii).
+    Obstacle ``i``'s term is then at least ``|p - b0_i| - w_i T - rr_i``; the obstacles are taken in
+    the order of that bound, and those whose bound, less :data:`_NEAR_SLACK`, exceeds the least term
+    so far are left out: they cannot lower it, so the value is the same, bit for bit."""
     best = np.inf
-    for o in world.obstacles:
+    obs: "Sequence[Prediction]" = world.obstacles
+    lbs = None
+    if near is not None and obs and all(map(is_builtin, obs)):   # (each gives its breakpoints)
+        c0, w, rr = near
+        lb = np.hypot(point[0] - c0[:, 0], point[1] - c0[:, 1]) - w * T - rr - _NEAR_SLACK
+        order = np.argsort(lb, kind="stable")
+        obs = [obs[i] for i in order]
+        lbs = lb[order].tolist()
+    for n, o in enumerate(obs):
+        if lbs is not None and lbs[n] > best:
+            break                          # this one and every later one: no lower term
         bps = o.breakpoints(0.0, T)
         if bps is None:
             return -np.inf

@@ -334,3 +334,23 @@ def test_the_boxed_broad_phase_is_the_broad_phase_bit_for_bit(world, data):
     n2, low2 = _kernel.cull_boxed(float(p[0]), float(p[1]), S_, D_, g0, G, B, w, R, rho, margin, 0.025, act2, wb)
     assert n1 == n2 and np.array_equal(act1, act2)
     assert np.float64(low1).tobytes() == np.float64(low2).tobytes()
+
+
+@settings(max_examples=200)
+@given(st.one_of(sst.worlds(max_obstacles=12, max_speed=8.0), sst.worlds(max_obstacles=8, growth=(0.0, 1.5)),
+                 sst.worlds(max_obstacles=6, max_polygons=2)), st.data())
+def test_the_resting_window_clearance_with_its_broad_phase_is_exact(world, data):
+    """A robot at rest staying at rest (ICS-AVOID's scan): stationary_clearance with the broad phase of
+    the compiled engine's grid (centres at t = 0, speed plus growth bounds, rest radii) gives the
+    value without it, bit for bit - obstacles taken nearest bound first, the far ones left out."""
+    from safety.checker import stationary_clearance
+    if not world.obstacles:
+        return
+    robot = S.PointMass(0.3, 2.0, data.draw(st.sampled_from([0.1, 0.5, 2.0])), 3.0)
+    chk = S.ICSChecker(robot)
+    B, w, R, rho, Rr = chk._compiled_world(world, 4)[:5]
+    o = data.draw(st.sampled_from(list(world.obstacles)))
+    p = o.position(0.0) + np.array(data.draw(st.tuples(st.floats(-8, 8), st.floats(-8, 8))))
+    plain = stationary_clearance(robot, p, world, robot.dt)
+    fast = stationary_clearance(robot, p, world, robot.dt, (B[:, 0], w, Rr))
+    assert np.float64(plain).tobytes() == np.float64(fast).tobytes()
