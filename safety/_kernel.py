@@ -527,8 +527,11 @@ def cull_boxed(px, py, S, D, g0, G, B, w, R, rho, margin, h, act, wb):
     ``e_g >= |p - box_i| - rho_max_i - D``), less :data:`BOX_SLACK` for rounding. An obstacle with
     ``LB_i`` above the margin and no less than the least bound kept out so far is left out without
     its bound: it is left out by :func:`cull` too, and cannot lower the least bound it reports. The
-    obstacle of least ``LB_i`` above the margin is bounded first, so that most of the others can be."""
+    obstacle of least ``LB_i`` above the margin is bounded first, so that most of the others can be.
+    Without boxes (``wb`` of another length than the obstacles: a single check) it is :func:`cull`."""
     N = R.shape[0]
+    if wb.shape[0] != N:
+        return cull(px, py, S, D, g0, G, B, w, R, rho, margin, h, act)
     lbs = np.empty(N)
     seed = -1
     seed_lb = np.inf
@@ -911,10 +914,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
     rest_first = False
     for oi in range(order.shape[0]):
         if not culled and oi > 0:
-            if wb.shape[0] == N:
-                nact, low = cull_boxed(state[0], state[1], S, D, g0, G, B, w, R, rho, margin, h, act, wb)
-            else:
-                nact, low = cull(state[0], state[1], S, D, g0, G, B, w, R, rho, margin, h, act)
+            nact, low = cull_boxed(state[0], state[1], S, D, g0, G, B, w, R, rho, margin, h, act, wb)
             culled = True
         j = order[oi, 0]
         k = order[oi, 1]
