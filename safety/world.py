@@ -826,10 +826,7 @@ def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
             knots.append(tm)
             vals.append(sm)
             counts.append(tm.shape[0])
-            if scalars is not None:
-                r, mr = o.radius, o.max_radius
-                scalars.append((o.speed_bound, r, float(o.growth), math.inf if mr is None else mr - r,
-                                math.hypot(tvx, tvy), o.rest_radius))
+            tail = math.hypot(tvx, tvy)
         elif t is LinearPrediction:
             p, v = o.position0, o.velocity  # type: ignore[attr-defined]
             px, py = p.tolist()
@@ -837,22 +834,20 @@ def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
             kinds.append(0)
             counts.append(0)
             rows.append((0.0, px, py, vx, vy))
-            if scalars is not None:
-                r, mr = o.radius, o.max_radius
-                scalars.append((o.speed_bound, r, float(o.growth), math.inf if mr is None else mr - r, 0.0,
-                                o.rest_radius))
+            tail = 0.0
         elif t is PeriodicPrediction:
             kinds.append(2)
             rows.append((o.phase, o.speed, o.length, 0.0, 0.0))  # type: ignore[attr-defined]
             knots.append(o._cum)  # type: ignore[attr-defined]
             vals.append(o._closed)  # type: ignore[attr-defined]
             counts.append(o._cum.shape[0])  # type: ignore[attr-defined]
-            if scalars is not None:
-                r, mr = o.radius, o.max_radius
-                scalars.append((o.speed_bound, r, float(o.growth), math.inf if mr is None else mr - r, 0.0,
-                                o.rest_radius))
+            tail = 0.0
         else:
             return None
+        if scalars is not None:
+            r, mr = o.radius, o.max_radius
+            scalars.append((o.speed_bound, r, float(o.growth), math.inf if mr is None else mr - r, tail,
+                            o.rest_radius))
     kind = np.array(kinds, np.int64)
     count = np.array(counts, np.int64)
     par = np.array(rows, float).reshape(N, 5)
