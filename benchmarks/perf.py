@@ -314,22 +314,33 @@ print(t1 - t0, t2 - t1, t3 - t2)
 
 
 def first_call_figures() -> dict:
-    """The first ICS check and the first ICS-AVOID decision of a fresh process whose numba cache is
-    empty (``NUMBA_CACHE_DIR`` a new folder: every kernel compiled), and of one with the cache warm:
-    seconds for the imports, the first check, the first decision, and the process's wall time."""
+    """The first ICS check and the first ICS-AVOID decision of a fresh process: with numba's cache
+    empty (``NUMBA_CACHE_DIR`` a new folder: every kernel compiled), with the cache that run left,
+    and with a new cache filled only by ``python -m schemes.precompile`` (what an editable install
+    runs in its build step, setup.py; its own time is ``precompile_s``). Seconds for the imports,
+    the first check, the first decision, and the process's wall time."""
     import os
     import subprocess
     import sys
     import tempfile
-    out = {}
+    out: dict = {}
+
+    def first(cache: str) -> dict:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        t = time.perf_counter()
+        p = subprocess.run([sys.executable, "-c", FIRST_CALL], env=env, capture_output=True, text=True, check=True)
+        wall = time.perf_counter() - t
+        imp, check, decide = map(float, p.stdout.split())
+        return {"imports_s": imp, "first_check_s": check, "first_decide_s": decide, "process_s": wall}
+
     with tempfile.TemporaryDirectory() as cache:
-        for label in ("empty_cache", "warm_cache"):
-            env = {**os.environ, "NUMBA_CACHE_DIR": cache}
-            t = time.perf_counter()
-            p = subprocess.run([sys.executable, "-c", FIRST_CALL], env=env, capture_output=True, text=True, check=True)
-            wall = time.perf_counter() - t
-            imp, check, decide = map(float, p.stdout.split())
-            out[label] = {"imports_s": imp, "first_check_s": check, "first_decide_s": decide, "process_s": wall}
+        out["empty_cache"] = first(cache)
+        out["warm_cache"] = first(cache)
+    with tempfile.TemporaryDirectory() as cache:
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "schemes.precompile"], env={**os.environ, "NUMBA_CACHE_DIR": cache},
+                       capture_output=True, text=True, check=True)
+        out["after_install_precompile"] = {**first(cache), "precompile_s": time.perf_counter() - t}
     return out
 
 
@@ -530,9 +541,10 @@ def main(argv=None) -> int:
         for label, r in res["goals"]["check_many"].items():
             print(f"| check_many, {label} ({r['states']} states): states per second | {r['states_per_s']:.0f} | |")
         for label, r in res.get("first_call", {}).items():
+            extra = f" (the precompile itself: {r['precompile_s']:.1f} s)" if "precompile_s" in r else ""
             print(f"| first call, {label.replace('_', ' ')}: imports + first check + first decision (s) | "
                   f"{r['imports_s']:.2f} + {r['first_check_s']:.2f} + {r['first_decide_s']:.2f} | process "
-                  f"{r['process_s']:.2f} s |")
+                  f"{r['process_s']:.2f} s{extra} |")
     write_atomic(a.out / "perf.json", json.dumps(res, indent=1))
     print(f"\nwritten: {a.out / 'perf.json'}")
     return 0

@@ -703,6 +703,8 @@ class WorldModel:
         with exactly the values of their ``positions`` (bit for bit); any other kind by its own
         ``positions``."""
         t = np.ascontiguousarray(times, dtype=float).reshape(-1)
+        if not t.flags.writeable:           # a certificate's frozen times: one compiled signature, not two
+            t = t.copy()
         if "motion" not in self._cache:
             self._cache["motion"] = _motion(self)
         motion = self._cache["motion"]
