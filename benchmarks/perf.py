@@ -31,6 +31,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 import safety as S
 from proofs import ReferenceChecker
@@ -87,6 +88,77 @@ def ics_check_figures(config: BenchmarkConfig, world: S.WorldModel, states, ref_
             "fast_us_median_same_states": 1e6 * float(fast_same), "speedup_median": float(np.median(tr) / fast_same),
             "verdicts_agree": int(agree), "ics_share": ics / len(states),
             "numpy_us_median": 1e6 * float(np.median(tv)), "compiled_over_numpy": float(np.median(tv) / np.median(tf))}
+
+
+@njit(cache=True)
+def _interval_tests(path, B, w, R, speed, h, reps):
+    """``reps`` passes of T1's interval bound ``(d_g + d_{g+1} - (S_g + w_i) h) / 2 - R_i`` over every
+    sample interval ``g`` of ``path`` (G, 2) and every obstacle ``i`` of ``B`` (N, G, 2): the unit cost
+    of one interval test, streamed (each distance computed once, as the engine does). Returns the
+    least bound (so the work cannot be optimised away)."""
+    least = np.inf
+    for _ in range(reps):
+        for i in range(B.shape[0]):
+            d0 = np.hypot(path[0, 0] - B[i, 0, 0], path[0, 1] - B[i, 0, 1])
+            for g in range(path.shape[0] - 1):
+                d1 = np.hypot(path[g + 1, 0] - B[i, g + 1, 0], path[g + 1, 1] - B[i, g + 1, 1])
+                least = min(least, 0.5 * (d0 + d1 - (speed[g] + w[i]) * h) - R[i])
+                d0 = d1
+        least += 0.0 * least
+    return least
+
+
+def check_cost_bound(config: BenchmarkConfig, world: S.WorldModel, states, check_us_median: float) -> dict:
+    """The lower bound on one ICS check's cost (docs/choices.md, "The lower bound on one check"), on
+    ``world`` and ``states`` (those of the one-check figure):
+
+    * a certified state needs at least one test per obstacle (a proof that the witness clears it
+      must read that obstacle's prediction; one bound over one interval, however long, is the least)
+      - ``N`` tests; a state in ICS_E at least one (a single test can refute every maneuver at once:
+      the disk every maneuver's position lies in at some time, ``p + v t`` give or take
+      ``a_max t^2 / 2``, inside an obstacle);
+    * the cost of one test: T1's interval bound streamed in a compiled loop (:func:`_interval_tests`,
+      a 129-sample path against the world's ``N`` obstacles), in ns;
+    * the engine: the one-check figure's median (``check_us_median``, Python call included) and
+      ``check_many``'s time per state on the same states (one compiled call), against the bound's
+      median over the states."""
+    robot = config.robot()
+    checker = S.ICSChecker(robot)
+    N, K = len(world.obstacles), int(checker._mem.shape[0])
+    m = checker.substeps
+    h = robot.dt / m
+    G = 32 * m + 1
+    times = np.arange(G) * h
+    B = world.centres(times)
+    path = np.stack([50.0 + 1.5 * times, 50.0 + 0.5 * times], axis=1)
+    speed = np.full(G - 1, float(np.hypot(1.5, 0.5)))
+    w = np.array([o.speed_bound for o in world.obstacles], float)
+    R = np.array([robot.radius + o.radius for o in world.obstacles], float)
+    _interval_tests(path, B, w, R, speed, h, 1)                         # compile or load
+    reps = 200
+    runs = []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        _interval_tests(path, B, w, R, speed, h, reps)
+        runs.append((time.perf_counter() - t0) / (reps * N * (G - 1)))
+    ns = 1e9 * float(np.median(runs))
+    X = np.array(states)
+    verdicts = checker.check_many(X, world)
+    ics = np.array([v.is_ics for v in verdicts])
+    tests = np.where(ics, 1, N)
+    bound_us = 1e-3 * ns * tests
+    per = []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        checker.check_many(X, world)
+        per.append((time.perf_counter() - t0) / len(X))
+    batch_us = 1e6 * float(np.median(per))
+    return {"states": len(X), "obstacles": N, "maneuvers": K, "ns_per_interval_test": ns,
+            "bound_us_median": float(np.median(bound_us)), "bound_us_certified": 1e-3 * ns * N,
+            "bound_us_ics": 1e-3 * ns, "ics_share": float(ics.mean()),
+            "check_us_median": check_us_median, "check_many_us_per_state": batch_us,
+            "check_over_bound": check_us_median / float(np.median(bound_us)),
+            "check_many_over_bound": batch_us / float(np.mean(bound_us))}
 
 
 def model_figures(world: S.WorldModel, states, passes: int = 3) -> dict:
@@ -445,6 +517,7 @@ def main(argv=None) -> int:
     bw = world_model(sc.truth(30.0), 5.0)
     bstates = _states_near(bw, a.states, rng, vmax)
     res["benchmark_tf5"] = ics_check_figures(cfg, bw, bstates, a.reference_states)
+    res["check_bound_tf5"] = check_cost_bound(cfg, bw, bstates, res["benchmark_tf5"]["fast_us_median"])
     res["models_tf5"] = model_figures(bw, bstates)
     res["decisions_tf5"] = decision_figures(cfg, a.seed, 5.0, a.steps,
                                             ("TVDW", "NLVO", "ICS-AVOID", "ORCA", "CBF-QP", "DWA", "MPC"))
@@ -469,6 +542,14 @@ def main(argv=None) -> int:
         print(f"| {k} | {r['fast_us_median']:.0f} | {r['fast_us_p99']:.0f} | {r['numpy_us_median']:.0f} | "
               f"{r['reference_us_median']:.0f} | {r['speedup_median']:.1f}x | {r['verdicts_agree']}/{r['reference_states']} "
               f"| {r['ics_share']:.1%} |")
+    print()
+    r = res["check_bound_tf5"]
+    print(f"lower bound on one check (benchmark t_F = 5 s world, {r['obstacles']} obstacles, {r['maneuvers']} "
+          f"maneuvers): one interval test {r['ns_per_interval_test']:.1f} ns; a certified state >= N tests = "
+          f"{r['bound_us_certified']:.3f} us, a state in ICS_E >= 1 test = {r['bound_us_ics']:.3f} us; median bound "
+          f"{r['bound_us_median']:.3f} us; the engine's check {r['check_us_median']:.0f} us median = "
+          f"{r['check_over_bound']:.0f}x the bound; check_many {r['check_many_us_per_state']:.1f} us per state = "
+          f"{r['check_many_over_bound']:.0f}x the states' mean bound")
     print()
     print("| ICS check by robot model (benchmark t_F = 5 s world, same positions) | median (us) | p99 (us) "
           "| ICS_E share | median / point mass |")

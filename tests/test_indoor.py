@@ -158,5 +158,8 @@ def test_the_performance_script_runs_and_writes_every_figure(tmp_path, capsys):
     res = json.loads((tmp_path / "perf.json").read_text())
     assert res["goals"]["ics_vs_orca"]["states"] == 8 and res["goals"]["check_many"]["run_states"]["states_per_s"] > 0
     assert res["map_4000"]["map"]["verdicts_agree"] == 3
+    b = res["check_bound_tf5"]           # the lower bound on one check: N tests certified, 1 in ICS_E
+    assert b["states"] == 20 and b["ns_per_interval_test"] > 0
+    assert b["bound_us_certified"] == pytest.approx(b["obstacles"] * b["ns_per_interval_test"] * 1e-3)
     assert {"check", "check_vectorised", "TVDW", "NLVO", "ICS-AVOID"} <= set(res["indoor"])
     assert "indoor office" in capsys.readouterr().out
