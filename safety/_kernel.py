@@ -843,6 +843,51 @@ def _rest_probe(px, py, vx, vy, k, a, dt, m, G, t0, latest, best_t, Rr, margin, 
     return d - Rr[i] <= mg
 
 
+#: The slack [m] of :func:`_covered`'s refutation: ten times the bound on a maneuver's accumulated
+#: rounding (T9, safety.limits), as :data:`STOP_BALL`.
+COVER_SLACK = 1e-6
+
+
+@njit(cache=True, fastmath=False)
+def _covered(px, py, vx, vy, a, h, g0, G, B, R, rho, Rr, margin, act, nact):
+    """One test that refutes every maneuver of E(s) at once (T8): at robot time ``t`` every
+    maneuver's position lies within ``a t^2 / 2`` of ``p + v t`` (its acceleration is at most
+    ``a_max`` throughout - swerves, brakes, the last brake's landing, rest - so its displacement from
+    the straight line is at most that). So when some obstacle ``i`` of ``act[:nact]`` at a grid time
+    ``t = g h`` (column ``g0 + g``, ``g < G``) has ``|p + v t - b_i(t)| + a t^2 / 2 - rho_i(t) - R_i <=
+    margin - COVER_SLACK``, every maneuver's exact clearance at ``t`` is at most ``margin -
+    COVER_SLACK``, and the engine's test of each - a lower bound on the clearance over an interval
+    holding ``t``, or at rest the distance to a trace that holds ``b_i(t)`` against ``Rr_i >= R_i +
+    rho_i(t)``, each within rounding far below the slack - fails: the state is in ICS_E, as the
+    maneuver-by-maneuver scan would find. Under the passive notion (``Rr = -inf``) only times
+    before the earliest possible stop count (``t < |v| / a``: every maneuver still moves, inside its
+    moving phase). The scan over ``g`` stops where ``a t^2 / 2 - margin`` exceeds every ``R_i +
+    rho_i`` (no obstacle can cover the disk any more)."""
+    if nact == 0:
+        return False
+    passive = Rr[act[0]] == -np.inf
+    t_end = math.hypot(vx, vy) / a * (1.0 - 1e-9) if passive else np.inf
+    big = -np.inf
+    for q in range(nact):
+        i = act[q]
+        big = max(big, R[i] + rho[i, g0 + G - 1])
+    for g in range(G):
+        t = g * h
+        if not t < t_end:
+            break
+        s = 0.5 * a * t * t
+        if s - margin > big:
+            break
+        cx = px + vx * t
+        cy = py + vy * t
+        for q in range(nact):
+            i = act[q]
+            d = math.hypot(cx - B[i, g0 + g, 0], cy - B[i, g0 + g, 1])
+            if d + s - rho[i, g0 + g] - R[i] <= margin - COVER_SLACK:
+                return True
+    return False
+
+
 @njit(cache=True, fastmath=False)
 def reach(speed, a, dt, vmax, kmax):
     """Bounds (S, D) on the speed and the displacement of every maneuver of E(s) from a state of
@@ -867,7 +912,8 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
     largest radius ahead, what the rest phase must clear (``-inf``: the passive notion, no rest test).
 
     The broad phase (:func:`cull`) runs once the first maneuver has failed (a warm-started check
-    usually needs no more). ``mem[id]`` = (obstacle, interval) where maneuver ``id = j (K + 1) + k``
+    usually needs no more), and then :func:`_covered` tries to refute every maneuver at once (the
+    same result as refuting them one by one). ``mem[id]`` = (obstacle, interval) where maneuver ``id = j (K + 1) + k``
     last failed (-1: none), read and written: from a neighbouring state (the next candidate of a
     scan) that interval is probed first (:func:`_probe`), which decides most failures at once. With ``latest``, when no maneuver is certified, the last value is the
     latest first-failure time over E(s) (the schemes' best-effort rule; ``inf`` when one is certified,
@@ -916,6 +962,11 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
         if not culled and oi > 0:
             nact, low = cull_boxed(state[0], state[1], S, D, g0, G, B, w, R, rho, margin, h, act, wb)
             culled = True
+            # the first maneuver failed: one test may refute them all (T8; not with ``latest``, whose
+            # failure times need each maneuver)
+            if not latest and _covered(state[0], state[1], state[2], state[3], a, h, g0, G, B, R, rho, Rr,
+                                       margin, act, nact):
+                return -1, -np.inf, order.shape[0], -np.inf
         j = order[oi, 0]
         k = order[oi, 1]
         ux_sw = a * units[j, 0]

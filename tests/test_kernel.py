@@ -234,3 +234,79 @@ def test_the_kernel_is_its_definition_row_by_row(robot, data):
                 want.append(u)
     got = fam.kernel(robot, s)
     assert got.shape == (len(want), 2) and np.array_equal(got, np.array(want))
+
+
+@settings(max_examples=200)
+@given(sst.robots(), st.floats(0.0, 1.0), st.floats(0, 2 * np.pi), st.integers(1, 8), st.data())
+def test_every_maneuver_stays_in_the_reach_disk(robot, frac, ang, m, data):
+    """The lemma behind the shared refutation (safety._kernel._covered, T8): at every time ``t`` -
+    each substep of every period, and at rest after the stop - every maneuver of E(s) lies within
+    ``a_max t^2 / 2`` of ``p + v t``; and no maneuver is at rest before ``|v| / a_max``. A disk a
+    little smaller (a swerve at ``a_max`` reaches its edge in the first period) or an earlier stop
+    fails this test."""
+    vmax = robot.v_max if robot.v_max is not None else 8.0
+    s = np.array([3.0, -2.0, frac * vmax * np.cos(ang), frac * vmax * np.sin(ang)])
+    plan = S.BrakingManeuvers().plan(robot, s)
+    a, dt = robot.a_max, robot.dt
+    tau = np.arange(m + 1) * dt / m
+    P = plan.controls.shape[0]
+    speed0 = float(np.hypot(s[2], s[3]))
+    for i in range(plan.ids.shape[0]):
+        n = int(plan.n_periods[i])
+        for p in range(P + 3):                     # three periods at rest past the longest maneuver
+            t = p * dt + tau
+            if p < n:
+                st0, u = plan.starts[p, i], plan.controls[p, i]
+                pos = st0[None, :2] + st0[None, 2:] * tau[:, None] + 0.5 * u[None, :] * (tau ** 2)[:, None]
+            else:
+                pos = np.broadcast_to(plan.stops[i], (m + 1, 2))
+            line = s[None, :2] + s[None, 2:] * t[:, None]
+            gap = np.hypot(*(pos - line).T)
+            assert np.all(gap <= 0.5 * a * t * t * (1 + 1e-9) + 1e-9), (i, p, float(np.max(gap - 0.5 * a * t * t)))
+        assert n * dt >= speed0 / a * (1 - 1e-9)      # at rest no sooner than |v| / a_max
+
+
+@settings(max_examples=120)
+@given(sst.robots(), st.sampled_from(["ics", "passive"]), st.floats(0.05, 3.0), st.floats(0, 2 * np.pi),
+       st.floats(0.0, 1.0), st.floats(0, 2 * np.pi), st.floats(0.0, 4.0), st.floats(0, 2 * np.pi),
+       st.floats(0.3, 2.0), st.floats(-0.5, 0.05), st.floats(0.0, 0.8), st.booleans())
+def test_the_shared_refutation_refutes_only_what_every_maneuver_fails(robot, notion, t_star, ang, frac, o_ang,
+                                                                      o_speed, side, o_rad, off, growth, early):
+    """safety._kernel._covered (T8) says "every maneuver fails" only for a state in ICS_E: one
+    obstacle passes ``p + v t*`` at time ``t*`` so that the reach disk ``a t*^2 / 2`` is inside its
+    disk (less the margin) give or take ``off`` metres; whenever the test fires, the vectorised
+    engine (no shortcut, an independent code path) refutes every maneuver of the family one by one,
+    and the compiled check's verdict is the same. With ``early`` the passive notion's limit is
+    probed: ``t*`` beyond the earliest stop, where a resting robot may be hit without fault."""
+    from safety import _kernel
+    a, dt = robot.a_max, robot.dt
+    vmax = robot.v_max if robot.v_max is not None else 8.0
+    v = frac * vmax * np.array([np.cos(ang), np.sin(ang)])
+    p = np.array([0.0, 0.0])
+    if early and frac > 0:
+        t_star = float(np.hypot(*v)) / a * (1.0 + t_star / 3.0)
+    g = 0.0 if notion == "ics" else growth
+    margin = S.DEFAULT_MARGIN
+    reach_r = 0.5 * a * t_star ** 2
+    need = robot.radius + o_rad + g * t_star + margin - reach_r    # |c - b| at which the disk just fits
+    assume(need > 0.0)
+    c = p + v * t_star
+    b_star = c + (need - off) * np.array([np.cos(side), np.sin(side)]) if need - off > 0 else c
+    vo = o_speed * np.array([np.cos(o_ang), np.sin(o_ang)])
+    assume(np.hypot(*(b_star - vo * t_star - p)) > robot.radius + o_rad + 1e-3)   # not touching at t = 0
+    cap = None if g == 0.0 else o_rad + 5.0
+    world = S.WorldModel([S.LinearPrediction(b_star - vo * t_star, vo, o_rad, growth=g, max_radius=cap)])
+    chk = S.ICSChecker(robot, notion=notion)
+    s = np.array([*p, *v])
+    periods = chk._periods(float(np.hypot(*v)))
+    m = chk.substeps
+    cw = chk._compiled_world(world, periods + 2)
+    B, w, R, rho, Rr = cw[:5]
+    G = periods * m + 1
+    fired = _kernel._covered(s[0], s[1], s[2], s[3], a, dt / m, 0, G, B, R, rho, Rr, margin, np.arange(1), 1)
+    if not fired:
+        return
+    vec = S.ICSChecker(robot, notion=notion, compiled=False)
+    for mv in chk.maneuvers.maneuvers:
+        assert vec.maneuver_clearance(s, tuple(mv), world) <= margin, mv
+    assert vec.check(s, world).is_ics and chk.check(s, world).is_ics
