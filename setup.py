@@ -8,9 +8,9 @@ numba. Numba keys its cache by the source files' modification times and sizes, i
 the bytecode and the CPU, so a cache that does not match (another numba at run time, an edited
 file, another machine) is ignored and the kernels compile on first use as before: this step
 compiles the very files the install points to, and saves time only. It cannot fail the install
-either: any failure is reported and skipped. A regular (non-editable) install copies the sources into site-packages,
-where this cache would not match; run ``python -m schemes.precompile`` once after installing.
-``ICS_SAFETY_PRECOMPILE=0`` skips the step.
+either: any failure is reported and skipped. A regular (non-editable) install copies the sources
+into site-packages, where this cache would not match; run ``python -m schemes.precompile`` once
+after installing. ``ICS_SAFETY_PRECOMPILE=0`` skips the step.
 """
 
 import os

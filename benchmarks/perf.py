@@ -34,6 +34,7 @@ import numpy as np
 from numba import njit
 
 import safety as S
+from safety._kernel import norm
 from proofs import ReferenceChecker
 
 from typing import TYPE_CHECKING
@@ -94,14 +95,15 @@ def ics_check_figures(config: BenchmarkConfig, world: S.WorldModel, states, ref_
 def _interval_tests(path, B, w, R, speed, h, reps):
     """``reps`` passes of T1's interval bound ``(d_g + d_{g+1} - (S_g + w_i) h) / 2 - R_i`` over every
     sample interval ``g`` of ``path`` (G, 2) and every obstacle ``i`` of ``B`` (N, G, 2): the unit cost
-    of one interval test, streamed (each distance computed once, as the engine does). Returns the
+    of one interval test, streamed (each distance computed once, by the engine's own
+    :func:`safety._kernel.norm`, as the engine does). Returns the
     least bound (so the work cannot be optimised away)."""
     least = np.inf
     for _ in range(reps):
         for i in range(B.shape[0]):
-            d0 = np.hypot(path[0, 0] - B[i, 0, 0], path[0, 1] - B[i, 0, 1])
+            d0 = norm(path[0, 0] - B[i, 0, 0], path[0, 1] - B[i, 0, 1])
             for g in range(path.shape[0] - 1):
-                d1 = np.hypot(path[g + 1, 0] - B[i, g + 1, 0], path[g + 1, 1] - B[i, g + 1, 1])
+                d1 = norm(path[g + 1, 0] - B[i, g + 1, 0], path[g + 1, 1] - B[i, g + 1, 1])
                 least = min(least, 0.5 * (d0 + d1 - (speed[g] + w[i]) * h) - R[i])
                 d0 = d1
         least += 0.0 * least
@@ -124,7 +126,7 @@ def check_cost_bound(config: BenchmarkConfig, world: S.WorldModel, states, check
       median over the states."""
     robot = config.robot()
     checker = S.ICSChecker(robot)
-    N, K = len(world.obstacles), int(checker._mem.shape[0])
+    N, K = len(world.obstacles), len(checker.maneuvers.maneuvers)
     m = checker.substeps
     h = robot.dt / m
     G = 32 * m + 1
@@ -412,7 +414,8 @@ def first_call_figures() -> dict:
         t = time.perf_counter()
         subprocess.run([sys.executable, "-m", "schemes.precompile"], env={**os.environ, "NUMBA_CACHE_DIR": cache},
                        capture_output=True, text=True, check=True)
-        out["after_install_precompile"] = {**first(cache), "precompile_s": time.perf_counter() - t}
+        precompile_s = time.perf_counter() - t
+        out["after_install_precompile"] = {**first(cache), "precompile_s": precompile_s}
     return out
 
 

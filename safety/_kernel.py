@@ -859,22 +859,19 @@ def _covered(px, py, vx, vy, a, h, g0, G, B, R, rho, Rr, margin, act, nact):
     COVER_SLACK``, and the engine's test of each - a lower bound on the clearance over an interval
     holding ``t``, or at rest the distance to a trace that holds ``b_i(t)`` against ``Rr_i >= R_i +
     rho_i(t)``, each within rounding far below the slack - fails: the state is in ICS_E, as the
-    maneuver-by-maneuver scan would find. Under the passive notion (``Rr = -inf``) only times
-    before the earliest possible stop count (``t < |v| / a``: every maneuver still moves, inside its
-    moving phase). The scan over ``g`` stops where ``a t^2 / 2 - margin`` exceeds every ``R_i +
+    maneuver-by-maneuver scan would find. Under the passive notion (``Rr_i = -inf``: no rest test)
+    only times before the earliest possible stop count (``t < |v| / a``: every maneuver still moves,
+    inside its moving phase). The scan over ``g`` stops where ``a t^2 / 2 - margin`` exceeds every ``R_i +
     rho_i`` (no obstacle can cover the disk any more)."""
     if nact == 0:
         return False
-    passive = Rr[act[0]] == -np.inf
-    t_end = math.hypot(vx, vy) / a * (1.0 - 1e-9) if passive else np.inf
+    t_moving = math.hypot(vx, vy) / a * (1.0 - 1e-9)     # every maneuver still moves before it
     big = -np.inf
     for q in range(nact):
         i = act[q]
         big = max(big, R[i] + rho[i, g0 + G - 1])
     for g in range(G):
         t = g * h
-        if not t < t_end:
-            break
         s = 0.5 * a * t * t
         if s - margin > big:
             break
@@ -882,6 +879,8 @@ def _covered(px, py, vx, vy, a, h, g0, G, B, R, rho, Rr, margin, act, nact):
         cy = py + vy * t
         for q in range(nact):
             i = act[q]
+            if Rr[i] == -np.inf and not t < t_moving:
+                continue                    # passive: a collision at rest is not the robot's
             d = math.hypot(cx - B[i, g0 + g, 0], cy - B[i, g0 + g, 1])
             if d + s - rho[i, g0 + g] - R[i] <= margin - COVER_SLACK:
                 return True

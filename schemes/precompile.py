@@ -5,8 +5,8 @@ It runs :func:`safety.precompile.run` (every compiled path of the checker, the c
 the filter), then decisions of ICS-AVOID (both notions), TVDW and NLVO for each robot model on
 the same small worlds, so that numba caches what a first decision needs. The project's editable
 install runs it in its build step (``setup.py``); for any other install, run it once after
-installing. Results are discarded; a missing or stale cache costs time, never correctness
-(docs/choices.md, "The first call").
+installing. Results are discarded; a missing cache, or one numba does not match (another numba,
+file or CPU), costs time only (docs/choices.md, "The first call").
 """
 
 from __future__ import annotations

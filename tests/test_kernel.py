@@ -1,6 +1,7 @@
 """docs/contract.md §6: the Safe Control Kernel theorem and its corollary, as properties over random worlds."""
 
 import numpy as np
+import pytest
 from hypothesis import assume, given, settings, strategies as st
 
 import safety as S
@@ -269,15 +270,20 @@ def test_every_maneuver_stays_in_the_reach_disk(robot, frac, ang, m, data):
 @settings(max_examples=120)
 @given(sst.robots(), st.sampled_from(["ics", "passive"]), st.floats(0.05, 3.0), st.floats(0, 2 * np.pi),
        st.floats(0.0, 1.0), st.floats(0, 2 * np.pi), st.floats(0.0, 4.0), st.floats(0, 2 * np.pi),
-       st.floats(0.3, 2.0), st.floats(-0.5, 0.05), st.floats(0.0, 0.8), st.booleans())
+       st.floats(0.3, 2.0), st.floats(-0.5, 0.05), st.floats(0.0, 0.8), st.booleans(), st.integers(0, 1),
+       st.sampled_from(["none", "linear", "sampled", "periodic"]))
 def test_the_shared_refutation_refutes_only_what_every_maneuver_fails(robot, notion, t_star, ang, frac, o_ang,
-                                                                      o_speed, side, o_rad, off, growth, early):
+                                                                      o_speed, side, o_rad, off, growth, early,
+                                                                      at, extra):
     """safety._kernel._covered (T8) says "every maneuver fails" only for a state in ICS_E: one
     obstacle passes ``p + v t*`` at time ``t*`` so that the reach disk ``a t*^2 / 2`` is inside its
     disk (less the margin) give or take ``off`` metres; whenever the test fires, the vectorised
     engine (no shortcut, an independent code path) refutes every maneuver of the family one by one,
-    and the compiled check's verdict is the same. With ``early`` the passive notion's limit is
-    probed: ``t*`` beyond the earliest stop, where a resting robot may be hit without fault."""
+    and the compiled check's verdict is the same - from model time 0 or one period later (grid
+    column ``m``), beside a second obstacle of another kind. With ``early`` the passive notion's limit
+    is probed: ``t*`` beyond the earliest stop, where a resting robot may be hit without fault. The
+    latest-failure rule (the schemes' fallback) must not take the shortcut: its latest first-failure
+    time over E(s) is the vectorised engine's."""
     from safety import _kernel
     a, dt = robot.a_max, robot.dt
     vmax = robot.v_max if robot.v_max is not None else 8.0
@@ -287,26 +293,61 @@ def test_the_shared_refutation_refutes_only_what_every_maneuver_fails(robot, not
         t_star = float(np.hypot(*v)) / a * (1.0 + t_star / 3.0)
     g = 0.0 if notion == "ics" else growth
     margin = S.DEFAULT_MARGIN
+    t0 = at * dt                                   # the state's model time
     reach_r = 0.5 * a * t_star ** 2
-    need = robot.radius + o_rad + g * t_star + margin - reach_r    # |c - b| at which the disk just fits
+    need = robot.radius + o_rad + g * (t0 + t_star) + margin - reach_r   # |c - b| at which the disk just fits
     assume(need > 0.0)
     c = p + v * t_star
     b_star = c + (need - off) * np.array([np.cos(side), np.sin(side)]) if need - off > 0 else c
     vo = o_speed * np.array([np.cos(o_ang), np.sin(o_ang)])
-    assume(np.hypot(*(b_star - vo * t_star - p)) > robot.radius + o_rad + 1e-3)   # not touching at t = 0
+    b0 = b_star - vo * (t0 + t_star)              # b(model time 0)
+    assume(np.hypot(*(b0 + vo * t0 - p)) > robot.radius + o_rad + g * t0 + 1e-3)   # not touching at the start
     cap = None if g == 0.0 else o_rad + 5.0
-    world = S.WorldModel([S.LinearPrediction(b_star - vo * t_star, vo, o_rad, growth=g, max_radius=cap)])
+    obstacles = [S.LinearPrediction(b0, vo, o_rad, growth=g, max_radius=cap)]
+    far = np.array([25.0 * np.cos(side + 2.0), 25.0 * np.sin(side + 2.0)])
+    if extra == "linear":
+        obstacles.append(S.LinearPrediction(far, -0.05 * far, 0.5))
+    elif extra == "sampled":
+        obstacles.append(S.SampledPrediction([0.0, 1.0, 2.0], np.array([far, 0.9 * far, 0.8 * far]), 0.5))
+    elif extra == "periodic":
+        obstacles.append(S.PeriodicPrediction(np.array([far, far + [3.0, 0.0], far + [0.0, 3.0]]), speed=1.0, radius=0.5))
+    world = S.WorldModel(obstacles)
     chk = S.ICSChecker(robot, notion=notion)
     s = np.array([*p, *v])
     periods = chk._periods(float(np.hypot(*v)))
     m = chk.substeps
-    cw = chk._compiled_world(world, periods + 2)
+    cw = chk._compiled_world(world, periods + at + 2, at)
     B, w, R, rho, Rr = cw[:5]
     G = periods * m + 1
-    fired = _kernel._covered(s[0], s[1], s[2], s[3], a, dt / m, 0, G, B, R, rho, Rr, margin, np.arange(1), 1)
+    N = len(obstacles)
+    fired = _kernel._covered(s[0], s[1], s[2], s[3], a, dt / m, at * m, G, B, R, rho, Rr, margin, np.arange(N), N)
     if not fired:
         return
     vec = S.ICSChecker(robot, notion=notion, compiled=False)
+    shifted = world.shifted(t0) if at else world
     for mv in chk.maneuvers.maneuvers:
-        assert vec.maneuver_clearance(s, tuple(mv), world) <= margin, mv
-    assert vec.check(s, world).is_ics and chk.check(s, world).is_ics
+        assert vec.maneuver_clearance(s, tuple(mv), shifted) <= margin, mv
+    assert vec.check(s, world, at_period=at).is_ics and chk.check(s, world, at_period=at).is_ics
+    if at == 0:
+        plan = chk.maneuvers.plan(robot, s)
+        late = vec.failure_times(plan, world)[plan.admitted].max()
+        assert chk._check_compiled(s, world, None, latest=True) == pytest.approx(late, abs=1e-9)
+
+
+def test_the_shared_refutation_fires_on_a_head_on_obstacle():
+    """A deterministic case the refutation must take (so the property above cannot pass by never
+    firing): a robot at 2 m/s (a_max 2) meets a 1 m disk closing at 2 m/s from 2 m ahead;
+    the check is ICS_E by either engine; with the obstacle 6 m away (nearest approach of the disk
+    around p + v t: 2 m at t = 2 s) the test does not fire."""
+    from safety import _kernel
+    robot = S.PointMass(0.3, 2.0, 0.1, 3.0)
+    chk, vec = S.ICSChecker(robot), S.ICSChecker(robot, compiled=False)
+    s = np.array([0.0, 0.0, 2.0, 0.0])
+    for x0, expect in ((2.0, True), (6.0, False)):
+        world = S.WorldModel([S.LinearPrediction([x0, 0.0], [-2.0, 0.0], 1.0)])
+        B, w, R, rho, Rr = chk._compiled_world(world, 30)[:5]
+        got = _kernel._covered(0.0, 0.0, 2.0, 0.0, 2.0, 0.1 / chk.substeps, 0, 20 * chk.substeps + 1, B, R, rho, Rr,
+                               chk.margin, np.arange(1), 1)
+        assert got == expect
+        if expect:
+            assert chk.check(s, world).is_ics and vec.check(s, world).is_ics
