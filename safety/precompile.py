@@ -3,18 +3,19 @@
 The compiled engine (:mod:`safety._kernel`, :mod:`safety._bodies_kernel`, :mod:`safety.static`,
 and the schemes' scans) is cached by numba (``cache=True``): each kernel is
 compiled on its first call and loaded from the cache afterwards. Compiling everything a first
-check and a first decision need takes ~16 s on a 2-core machine; loading it takes well under a
+check and a first decision need takes 12-16 s on a 2-core machine; loading it takes well under a
 second. So the project's install compiles it (``setup.py``: an editable install, the README's
 set-up, runs ``python -m schemes.precompile``, which runs this module's :func:`run` and then the
 schemes' decisions, in its build step); ``python -m schemes.precompile`` does the same for any
 other install (docs/choices.md, "The first call").
 
 Where the cache goes is numba's choice: ``__pycache__`` beside each source file, or
-``NUMBA_CACHE_DIR`` when set. Numba keys each entry by the source file's modification time and
-size, numba's version, the function's bytecode and the CPU, and compiles afresh on any mismatch:
+``NUMBA_CACHE_DIR`` when set. Numba keys each entry by the source file (its content in numba 0.68,
+its modification time and size before), numba's version, the function's bytecode and the CPU, and
+compiles afresh on any mismatch:
 a cache from another numba, file or machine costs time, not correctness. (Numba's one blind spot,
-a later edit to a kernel of another file that a cached kernel calls, is a development checkout's
-hazard with or without this module: docs/choices.md, "numba's cache and edited kernels".)
+a later edit to a kernel of another file that a cached kernel calls, is why the install step
+clears the tree's cache first: docs/choices.md, "numba's cache and edited kernels".)
 
 :func:`run` only exercises the public calls on small worlds, one for each compiled path (each
 prediction kind, growth and caps, polygons and workspaces, both notions, the point mass, the

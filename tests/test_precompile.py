@@ -152,3 +152,32 @@ def test_install_step_never_fails_the_install(monkeypatch, capsys, outcome):
     cmd.run()                                           # no exception
     err = capsys.readouterr().err
     assert "not precompiled" in err and "compile on first use" in err
+
+
+def test_install_step_clears_the_trees_numba_caches_first(tmp_path, monkeypatch):
+    """A reinstall rebuilds the cache from an empty one: the step deletes every ``.nbi`` / ``.nbc`` of
+    the kernel packages' ``__pycache__`` (numba would keep a cached caller of an edited kernel from
+    another file) and nothing else, before it runs the precompile."""
+    mod = _setup_module()
+    for pkg in ("safety", "schemes", "benchmarks", "proofs"):
+        d = tmp_path / pkg / "__pycache__"
+        d.mkdir(parents=True)
+        for name in ("_kernel.check-1.py311.nbi", "_kernel.check-1.py311.1.nbc", "world.cpython-311.pyc"):
+            (d / name).write_bytes(b"x")
+    assert mod.clear_caches(str(tmp_path)) == 6
+    left = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
+    assert left == sorted([f"{pkg}/__pycache__/world.cpython-311.pyc" for pkg in ("safety", "schemes", "benchmarks")]
+                          + ["proofs/__pycache__/_kernel.check-1.py311.nbi", "proofs/__pycache__/_kernel.check-1.py311.1.nbc",
+                             "proofs/__pycache__/world.cpython-311.pyc"])
+    from setuptools.command.build_py import build_py
+    from setuptools.dist import Distribution
+    order = []
+    monkeypatch.setattr(build_py, "run", lambda self: None)
+    monkeypatch.setattr(mod, "clear_caches", lambda root: order.append(("clear", root)) or 0)
+    monkeypatch.setattr(mod.subprocess, "run",
+                        lambda *a, **k: order.append(("precompile", k["cwd"])) or subprocess.CompletedProcess(a[0], 0, "", ""))
+    monkeypatch.delenv("ICS_SAFETY_PRECOMPILE", raising=False)
+    cmd = mod.BuildPyPrecompiled(Distribution({"name": "x"}))
+    cmd.editable_mode = True
+    cmd.run()
+    assert [o[0] for o in order] == ["clear", "precompile"] and Path(order[0][1]) == ROOT
