@@ -116,6 +116,7 @@ def test_install_step_runs_only_for_editable_installs(monkeypatch, editable, swi
     mod = _setup_module()
     calls = []
     monkeypatch.setattr(build_py, "run", lambda self: None)
+    monkeypatch.setattr(mod, "clear_caches", lambda root: 0)      # not this tree's real cache
     monkeypatch.setattr(mod.subprocess, "run",
                         lambda *a, **k: calls.append((a, k)) or subprocess.CompletedProcess(a[0], 0, "", ""))
     if switch is None:
@@ -145,6 +146,7 @@ def test_install_step_never_fails_the_install(monkeypatch, capsys, outcome):
         return subprocess.CompletedProcess(a[0], 1, "", "ModuleNotFoundError: No module named 'numba'\n")
 
     monkeypatch.setattr(build_py, "run", lambda self: None)
+    monkeypatch.setattr(mod, "clear_caches", lambda root: 0)      # not this tree's real cache
     monkeypatch.setattr(mod.subprocess, "run", fake)
     monkeypatch.delenv("ICS_SAFETY_PRECOMPILE", raising=False)
     cmd = mod.BuildPyPrecompiled(Distribution({"name": "x"}))
