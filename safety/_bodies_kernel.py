@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._kernel import _rest_clearance, _rest_fails, norm
+from ._kernel import COVER_SLACK, _rest_clearance, _rest_fails, norm
 from .static import sd_point
 
 #: model numbers of the compiled flows
@@ -348,6 +348,51 @@ def _rest_phase(X, G, D, t_stop, Rr, margin, hot, latest, ray_t, ray_o, ray_v, r
 
 
 @njit(cache=True, fastmath=False)
+def _body_covered(x0, y0, th0, v0, a, om, offs, h, g0, G, B, R, rho, Rr, margin, act, nact):
+    """One test that refutes every maneuver of the heading family at once (T8, T14): each maneuver
+    accelerates at most ``a`` (cruise 0, brake ``min(a, v / dt)``, rest) at speeds ``<= v0`` and
+    turns at most ``om = rate(v0, max |c_j|)``, so ``|v e^{i th} - v0 e^{i th0}| <= (a + v0 om) s`` at
+    time ``s`` and the reference point stays within ``(a + v0 om) t^2 / 2`` of ``p0 + v0 e0 t``, and a
+    disk at offset ``o`` within ``r_d(t) = (a + v0 om) t^2 / 2 + |o| min(om t, 2)`` of ``q_d(t) = p0 +
+    v0 e0 t + o e0``. When some obstacle ``i`` of ``act[:nact]`` at a grid time ``t = g h`` (``g < G``)
+    has ``|q_d(t) - b_i(t)| + r_d(t) - rho_i(t) - R_i <= margin - COVER_SLACK`` for some disk, every
+    maneuver's exact clearance at ``t`` is below the margin, and its test there - an interval bound
+    (T14 (a): computed within ``eps`` of the exact one, itself at most the clearance at ``t``) against
+    ``margin + eps``, or at rest the stop point's distance to the trace after the stop against
+    ``Rr_i + margin + eps`` (T14 (c)) - fails: the state is in ICS_E. Under the passive notion
+    (``Rr_i = -inf``) only ``t < v0 / a`` counts (no maneuver is at rest before)."""
+    if nact == 0:
+        return False
+    D = offs.shape[0]
+    t_moving = v0 / a * (1.0 - 1e-9)
+    c0 = math.cos(th0)
+    s0 = math.sin(th0)
+    k2 = 0.5 * (a + v0 * om)
+    big = -np.inf
+    for q in range(nact):
+        i = act[q]
+        big = max(big, R[i] + rho[i, g0 + G - 1])
+    for g in range(G):
+        t = g * h
+        s = k2 * t * t
+        if s - margin > big:
+            break
+        turn = min(om * t, 2.0)
+        for d in range(D):
+            cx = x0 + (v0 * t + offs[d]) * c0
+            cy = y0 + (v0 * t + offs[d]) * s0
+            r = s + abs(offs[d]) * turn
+            for q in range(nact):
+                i = act[q]
+                if Rr[i] == -np.inf and not t < t_moving:
+                    continue                # passive: a collision at rest is not the robot's
+                dd = math.hypot(cx - B[i, g0 + g, 0], cy - B[i, g0 + g, 1])
+                if dd + r - rho[i, g0 + g] - R[i] <= margin - COVER_SLACK:
+                    return True
+    return False
+
+
+@njit(cache=True, fastmath=False)
 def body_check(model, L, offs, rad, amax, dt, m, margin, state, js, turn_rates, ks, B, g0, Gcap, t0, w, R, rho, Rr,
                has_ws, ws, st, eps_pp, latest, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi,
                seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi):
@@ -420,6 +465,11 @@ def body_check(model, L, offs, rad, amax, dt, m, margin, state, js, turn_rates, 
     prevP = -1
     prev_rest = np.inf
     for n in range(ks.shape[0]):
+        if n == 1 and not latest and _body_covered(x0, y0, th0, v0, amax, rate(model, L, v0, cmax), offs, h, g0,
+                                                   Gmax, B, R, rho, Rr, margin, act, nact):
+            # the first maneuver failed: one test may refute them all (T8; not with ``latest``, whose
+            # failure times need each maneuver); what the scan returns for ICS_E
+            return -1, -np.inf, ks.shape[0], late
         j = js[n]
         k = ks[n]
         if Pb[j] < 0:

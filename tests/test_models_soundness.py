@@ -33,7 +33,7 @@ import math
 import casadi as ca
 import numpy as np
 import pytest
-from hypothesis import event, given, settings, strategies as st
+from hypothesis import assume, event, example, given, settings, strategies as st
 from numba import njit
 from scipy.optimize import minimize_scalar
 
@@ -979,3 +979,166 @@ def test_passive_transition_at_rest_outside_the_workspace_is_not_certified():
         assert got == pytest.approx(-0.3, abs=1e-12)
     assert ReferenceChecker(pm, notion="passive").transition_clearance([9.8, 0.0, 0.0, 0.0], [0.0, 0.0], world) == \
         pytest.approx(-0.3, abs=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# 4. the shared refutation of the heading models (safety._bodies_kernel._body_covered, T8)
+# ---------------------------------------------------------------------------------------------
+def _reach(robot, state, t, off):
+    """``(q_d(t), r_d(t))``: the centre and radius of the disk that holds the disk at offset ``off``
+    of every maneuver at time ``t`` (T8, heading models): ``q = p0 + (v0 t + o) e0``, ``r = (a + v0
+    om) t^2 / 2 + |o| min(om t, 2)``, ``om`` the fastest turn at ``v0`` (the family's largest ``|c|``)."""
+    v0, th0, a = float(state[3]), float(state[2]), robot.a_max
+    c = _cmax(robot)
+    om = abs(v0 * math.tan(c) / robot.wheelbase) if _is_car(robot) else abs(c)
+    e0 = np.array([math.cos(th0), math.sin(th0)])
+    q = np.asarray(state[:2], float) + (v0 * t + off) * e0
+    return q, 0.5 * (a + v0 * om) * t * t + abs(off) * min(om * t, 2.0), om
+
+
+@settings(max_examples=60, deadline=None)
+@given(ROBOTS, st.sampled_from([1, 3, 5, 9]), st.integers(0, 6), st.floats(0.0, 1.0), st.floats(-math.pi, math.pi))
+def test_every_heading_maneuver_stays_in_its_reach_disk(robot, turns, k, frac, th):
+    """The lemma behind the heading models' shared refutation, on this file's own dense RK4 paths
+    (not the library's flows): at every simulated time ``t`` - and at rest, three periods past the
+    stop - every disk of every maneuver ``(j, k)`` is within ``r_d(t)`` of ``q_d(t)``
+    (:func:`_reach`), and no maneuver is at rest before ``v0 / a_max``."""
+    fam = S.TurningBrakes(turns, k)
+    state = np.array([1.0, -2.0, th, frac * robot.v_max])
+    offs = _offsets(robot)
+    for mv in fam.maneuvers:
+        path = simulate_maneuver(robot, fam, state, mv)
+        t = np.concatenate([path.tt, path.now + np.arange(1, 31) * robot.dt / 10])
+        X = np.concatenate([path.XX, np.broadcast_to(path.XX[-1], (30, 4))])
+        cen = centres(robot, X)
+        _, _, om = _reach(robot, state, 0.0, 0.0)
+        e0 = np.array([math.cos(th), math.sin(th)])
+        for d, off in enumerate(offs):
+            q = state[None, :2] + (state[3] * t + off)[:, None] * e0[None, :]
+            r = 0.5 * (robot.a_max + state[3] * om) * t * t + abs(off) * np.minimum(om * t, 2.0)
+            gap = np.hypot(*(cen[:, d] - q).T)
+            assert np.all(gap <= r * (1 + 1e-9) + 1e-9), (mv, d, float(np.max(gap - r)))
+        assert path.now >= state[3] / robot.a_max * (1 - 1e-9)       # at rest no sooner than v0 / a
+
+
+@settings(max_examples=150, deadline=None)
+@given(ROBOTS, st.sampled_from(["ics", "passive"]), st.floats(0.05, 3.0), st.floats(-math.pi, math.pi),
+       st.floats(0.0, 1.0), st.floats(0, 2 * np.pi), st.floats(0.0, 4.0), st.floats(0, 2 * np.pi),
+       st.floats(0.3, 2.0), st.floats(-0.5, 0.05), st.floats(0.0, 0.8), st.booleans(), st.integers(0, 1),
+       st.integers(0, 2), st.sampled_from([(3, 2), (5, 4), (1, 0)]))
+def test_the_heading_refutation_refutes_only_what_every_maneuver_fails(robot, notion, t_star, th, frac, o_ang, o_speed,
+                                                                       side, o_rad, off, growth, early, at, disk, shape):
+    """``_body_covered`` says "every maneuver fails" only for a state in ICS_E: one obstacle passes
+    ``q_d(t*)`` so that the reach disk of disk ``d`` is inside its disk (less the margin) give or
+    take ``off`` metres; whenever the test fires, the vectorised engine (no shortcut) refutes every
+    maneuver of the family one by one, and both engines' checks are ICS_E - from model time 0 or one
+    period later. With ``early`` the passive notion's limit is probed (``t*`` past the earliest
+    stop). The latest-failure rule must not take the shortcut: its latest first-failure time over
+    E(s) is the vectorised engine's."""
+    from safety import _bodies_kernel as BK
+    fam = S.TurningBrakes(*shape)
+    offs = _offsets(robot)
+    d = disk % len(offs)
+    a, dt = robot.a_max, robot.dt
+    v0 = frac * robot.v_max
+    if early and v0 > 0:
+        t_star = v0 / a * (1.0 + t_star / 3.0)
+    state = np.array([0.0, 0.0, th, v0])
+    g = 0.0 if notion == "ics" else growth
+    margin = S.DEFAULT_MARGIN
+    t0 = at * dt
+    q, r, om = _reach(robot, state, t_star, float(offs[d]))
+    need = robot.radius + o_rad + g * (t0 + t_star) + margin - r
+    assume(need > 0.0)
+    b_star = q + (need - off) * np.array([np.cos(side), np.sin(side)]) if need - off > 0 else q
+    vo = o_speed * np.array([np.cos(o_ang), np.sin(o_ang)])
+    b0 = b_star - vo * (t0 + t_star)
+    cap = None if g == 0.0 else o_rad + 5.0
+    world = S.WorldModel([S.LinearPrediction(b0, vo, o_rad, growth=g, max_radius=cap),
+                          S.LinearPrediction([30.0, 30.0], [-1.0, -1.0], 0.5)])
+    chk = S.ICSChecker(robot, fam, notion=notion)
+    m = chk.substeps
+    periods = chk._periods(v0)
+    B, w, R, rho, Rr = chk._compiled_world(world, periods + at, at)[:5]
+    G = min(periods * m + 1, B.shape[1] - at * m)
+    fired = BK._body_covered(0.0, 0.0, th, v0, a, om, offs, dt / m, at * m, G, B, R, rho, Rr, margin, np.arange(2), 2)
+    event("fired" if fired else "not fired")
+    if not fired:
+        return
+    vec = S.ICSChecker(robot, fam, notion=notion, compiled=False)
+    shifted = world.shifted(t0) if at else world
+    for mv in fam.maneuvers:
+        assert vec.maneuver_clearance(state, tuple(mv), shifted) <= margin, mv
+    assert vec.check(state, world, at_period=at).is_ics and chk.check(state, world, at_period=at).is_ics
+    if at == 0:
+        plan = fam.plan(robot, state)
+        late = vec.failure_times(plan, world)[plan.admitted].max()
+        assert chk._check_body_compiled(state, world, None, 0, latest=True) == pytest.approx(late, abs=1e-9)
+
+
+@pytest.mark.parametrize("robot", [S.Unicycle(0.3, 2.0, 1.5, 0.1, 3.0),
+                                   S.Bicycle(1.12, 2.5, 2.0, 0.5, 0.1, 3.0, footprint=(-0.08, 1.25, 2.58))],
+                         ids=["unicycle", "car"])
+def test_the_heading_refutation_fires_on_a_head_on_obstacle(robot):
+    """A deterministic case the refutation must take (so the property above cannot pass by never
+    firing): at 2 m/s straight ahead, a 1.5 m disk closing at 2 m/s from 3 m ahead of the front disk
+    (every maneuver of the family is refuted, by either engine); from 12 m it does not fire."""
+    from safety import _bodies_kernel as BK
+    chk, vec = S.ICSChecker(robot), S.ICSChecker(robot, compiled=False)
+    offs = _offsets(robot)
+    front = float(offs.max())
+    s = np.array([0.0, 0.0, 0.0, 2.0])
+    _, _, om = _reach(robot, s, 0.0, 0.0)
+    for x0, expect in ((front + 3.0, True), (front + 12.0, False)):
+        world = S.WorldModel([S.LinearPrediction([x0, 0.0], [-2.0, 0.0], 1.5)])
+        B, w, R, rho, Rr = chk._compiled_world(world, 30)[:5]
+        got = BK._body_covered(0.0, 0.0, 0.0, 2.0, robot.a_max, om, offs, robot.dt / chk.substeps, 0,
+                               20 * chk.substeps + 1, B, R, rho, Rr, chk.margin, np.arange(1), 1)
+        assert got == expect
+        if expect:
+            assert chk.check(s, world).is_ics and vec.check(s, world).is_ics
+            assert chk.check(s, world).evaluated == len(chk.maneuvers.maneuvers)
+
+
+@settings(max_examples=200, deadline=None)
+@given(ROBOTS, st.floats(0.0, 1.0), st.floats(-math.pi, math.pi), st.integers(1, 60) | st.integers(200, 1500),
+       st.integers(0, 2),
+       st.sampled_from([0, 1]), st.floats(0, 2 * np.pi), st.floats(0.2, 3.0) | st.floats(3.0, 40.0), st.floats(0.0, 0.5),
+       st.sampled_from(["ics", "passive"]), st.booleans())
+@example(S.Bicycle(1.12, 2.5, 2.0, 0.5, 0.1, 3.0, footprint=(-1.2, 1.2)), 1.0, 0.3, 92, 1, 0, 0.3, 20.0, 0.0,
+         "ics", False)                   # the front disk turned by 1.5 rad: the offset's term is |o| min(om t, 2)
+def test_the_heading_refutation_is_the_reach_disk(robot, frac, th, g_star, disk, at, side, R_i, rho_i, notion, inside):
+    """``_body_covered`` tests exactly the reach disk of the lemma above (so, with it, a smaller disk -
+    no turn term, no offset term - or a grid column off by ``g0``, fails here): one obstacle, present
+    only at grid column ``g0 + g*`` (far away at every other column), holds the reach disk of disk
+    ``d`` at ``t* = g* h`` with 2e-6 m to spare (it must fire) or leaves 1e-5 m of it outside (it must
+    not, unless it holds another disk's); under the passive notion it fires only when ``t* < v0 / a``."""
+    from safety import _bodies_kernel as BK
+    offs = _offsets(robot)
+    d = disk % len(offs)
+    m = S.DEFAULT_SUBSTEPS
+    h = robot.dt / m
+    state = np.array([0.5, -1.5, th, frac * robot.v_max])
+    t_star = g_star * h
+    q, r, om = _reach(robot, state, t_star, float(offs[d]))
+    margin = S.DEFAULT_MARGIN
+    g0 = at * m
+    G = g_star + 5
+    B = np.full((1, g0 + G, 2), 1e3)
+    rho = np.full((1, g0 + G), rho_i)
+    R = np.array([R_i])
+    Rr = np.array([-np.inf if notion == "passive" else R_i + rho_i])
+    dist = R_i + rho_i + margin - r - (2e-6 if inside else -1e-5)
+    assume(dist > 1e-3)
+    B[0, g0 + g_star] = q + dist * np.array([math.cos(side), math.sin(side)])
+    fired = BK._body_covered(state[0], state[1], th, state[3], robot.a_max, om, offs, h, g0, G, B, R, rho, Rr, margin,
+                             np.arange(1), 1)
+    moving = state[3] > 0 and t_star < state[3] / robot.a_max * (1 - 1e-9)
+    others = []                    # another disk of the footprint may be held by the same obstacle
+    for e, off in enumerate(offs):
+        if e != d:
+            qe, re, _ = _reach(robot, state, t_star, float(off))
+            gap = float(np.hypot(*(B[0, g0 + g_star] - qe))) + re - rho_i - R_i - (margin - 1e-6)
+            assume(abs(gap) > 1e-7)
+            others.append(gap <= 0.0)
+    assert fired == ((inside or any(others)) and (notion == "ics" or moving))
