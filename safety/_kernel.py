@@ -1051,13 +1051,15 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
     return -1, -np.inf, order.shape[0], best_t if latest else -np.inf
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, nogil=True)
 def check_batch(states, Gs, a, dt, vmax, rad, m, margin, units, order, B, g0, t0, w, R, rho, Rr, has_ws, ws, st,
                 ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi,
                 mem, out_idx, out_clr, out_n):
     """:func:`check_kernel` for every row of ``states`` ``(C, 4)`` in one call (``Gs[c]``: the samples
     that bound row c's maneuvers), in order, sharing ``mem``: ``out_idx[c]``, ``out_clr[c]``,
-    ``out_n[c]`` as check_kernel returns them (index -2: the grid is too short for that row)."""
+    ``out_n[c]`` as check_kernel returns them (index -2: the grid is too short for that row). It
+    releases the GIL, so :meth:`safety.ICSChecker.check_many` runs slices of a batch on several
+    threads at once (each with its own ``mem``: the results do not depend on it)."""
     Gw = 0
     for c in range(states.shape[0]):
         Gw = max(Gw, min(Gs[c], B.shape[1] - g0))

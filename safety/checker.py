@@ -308,11 +308,13 @@ class ICSChecker:
         return Verdict(True, None, float("-inf"), len(idx_all))
 
     def check_many(self, states: ArrayLike, world: WorldModel, batch: int = 1024,
-                   at_period: int = 0) -> list[Verdict]:
+                   at_period: int = 0, threads: int | None = None) -> list[Verdict]:
         """:meth:`check` for many states ``(C, 4)`` at once (the same verdicts; the witness may be
         another certified maneuver). Validated as :meth:`check` validates one state: every row finite
         and in range, an ``(C, 4)`` array of real numbers (``C = 0`` gives ``[]``); raises
-        :class:`InvalidInputError` naming the bad row or argument."""
+        :class:`InvalidInputError` naming the bad row or argument. ``threads``: how many threads the
+        compiled engine may use for a large batch (None: one per core this process may use; 1: the
+        calling thread only); the results do not depend on it."""
         from .maneuvers import integrate
         if isinstance(states, (list, tuple)) and len(states) == 0:
             return []
@@ -322,14 +324,16 @@ class ICSChecker:
         _check_world(world)
         batch = V.integer("batch", batch, minimum=1, maximum=1 << 20)
         at_period = V.integer("at_period", at_period, minimum=0, maximum=self._max_at)
-        for c in range(states.shape[0]):
-            self._in_range(self.robot.state(states[c], f"states[{c}]"))
+        threads = _cores() if threads is None else V.integer("threads", threads, minimum=1, maximum=1024)
+        if not self._rows_well_inside(states):   # some row near or past a limit: row by row, naming it
+            for c in range(states.shape[0]):
+                self._in_range(self.robot.state(states[c], f"states[{c}]"), f"states[{c}]")
         self._needs_rest(world)
         C = states.shape[0]
         if self.body:
             return [self._check_body(st, world, None, at_period) for st in states]
-        if self.compiled:   # one compiled call for the batch, each state with early exit
-            got = self._check_batch_compiled(states, world, at_period)
+        if self.compiled:   # one compiled call for the batch (per thread), each state with early exit
+            got = self._check_batch_compiled(states, world, at_period, threads)
             if got is not None:
                 return got
         fam = self.maneuvers
@@ -358,15 +362,41 @@ class ICSChecker:
                 out.append(Verdict(True, None, float("-inf"), K))
         return out
 
-    def _check_batch_compiled(self, states: np.ndarray, world: WorldModel, at: int) -> list[Verdict] | None:
+    def _rows_well_inside(self, states: np.ndarray) -> bool:
+        """True when every row of ``states`` (finite, validated) is inside the valid range with room
+        to spare - positions and speeds (:meth:`PointMass.state`) and the maneuvers' periods and
+        horizon (:meth:`_in_range`) below their limits by a relative 1e-9, far more than the rounding
+        of the vectorised forms - so that the row-by-row validation would pass each; False sends
+        the batch through it (which names the first bad row)."""
+        robot, fam = self.robot, self.maneuvers
+        tight = 1.0 - 1e-9
+        if states.size and not float(np.abs(states[:, :2]).max()) <= LIM.MAX_COORDINATE * tight:
+            return False
+        if self.body:       # the heading models' own state rules (checked one state at a time anyway)
+            return False
+        speed = np.hypot(states[:, 2], states[:, 3])
+        top = speed + fam.swerve_steps * robot.a_max * robot.dt  # type: ignore[union-attr]
+        k = fam.swerve_steps  # type: ignore[union-attr]
+        if not float(speed.max(initial=0.0)) <= LIM.MAX_SPEED * tight:
+            return False
+        if robot.v_max is None and not float(top.max(initial=0.0)) <= LIM.MAX_SPEED * tight:
+            return False
+        # _periods: k + ceil(top / (a dt)) + 2 (k the swerve steps), bounded from above
+        P = k + float(top.max(initial=0.0)) / (robot.a_max * robot.dt) * (1.0 + 1e-9) + 3.0
+        return P <= LIM.MAX_PERIODS * tight and P * robot.dt <= LIM.MAX_HORIZON * tight
+
+    def _check_batch_compiled(self, states: np.ndarray, world: WorldModel, at: int,
+                              threads: int = 1) -> list[Verdict] | None:
         """:meth:`_check_compiled` (no hint) for every row of ``states`` in one compiled call
-        (:func:`safety._kernel.check_batch`): the same verdicts; None when the world cannot be packed.
-        A row whose grid turned out too short is checked alone."""
+        (:func:`safety._kernel.check_batch`; with ``threads > 1`` and a large batch, slices of it on
+        that many threads, each with its own copy of the probe memory - a hint only, so the results
+        are those of one call): the same verdicts; None when the world cannot be packed. A row whose
+        grid turned out too short is checked alone."""
         if states.shape[0] == 0:
             return []
         fam, robot = self.maneuvers, self.robot
         order = self._order(None)
-        periods = np.array([self._periods(math.hypot(float(vx), float(vy))) for vx, vy in states[:, 2:]], np.int64)
+        periods = self._periods_many(states)
         cw = self._compiled_world(world, int(periods.max()) + at, at)
         if cw is None:
             return None
@@ -377,23 +407,39 @@ class ICSChecker:
         idx = np.empty(C, np.int64)
         clr = np.empty(C)
         n = np.empty(C, np.int64)
-        _kernel.check_batch(np.ascontiguousarray(states, float), periods * m + 1, robot.a_max, robot.dt, vmax,  # type: ignore[call-arg]
-                            robot.radius, m, self.margin, fam._units, order, B, at * m, at * robot.dt, w, R, rho,  # type: ignore[attr-defined]
-                            Rr, has_ws, wsa, sti, *trace, self._mem, idx, clr, n)
+        X = np.ascontiguousarray(states, float)
+        Gs = periods * m + 1
+
+        def run(lo: int, hi: int, mem: np.ndarray) -> None:
+            _kernel.check_batch(X[lo:hi], Gs[lo:hi], robot.a_max, robot.dt, vmax,  # type: ignore[call-arg]
+                                robot.radius, m, self.margin, fam._units, order, B, at * m, at * robot.dt, w, R, rho,  # type: ignore[attr-defined]
+                                Rr, has_ws, wsa, sti, *trace, mem, idx[lo:hi], clr[lo:hi], n[lo:hi])
+        _run_sliced(run, C, threads, self._mem)
         out: list[Verdict] = []
-        for c in range(C):
-            i = int(idx[c])
+        ids = [(0, 0) if k == 0 else (j, k) for j, k in order.tolist()]
+        for c, (i, cl, nc) in enumerate(zip(idx.tolist(), clr.tolist(), n.tolist())):
             if i == -2:     # pragma: no cover - the period bound is generous
                 v = self._check_compiled(states[c], world, None, at=at)
                 if v is None:
                     return None
                 out.append(v)
             elif i < 0:
-                out.append(Verdict(True, None, float("-inf"), int(n[c])))
+                out.append(Verdict(True, None, float("-inf"), nc))
             else:
-                j, k = int(order[i, 0]), int(order[i, 1])
-                out.append(Verdict(False, (0, 0) if k == 0 else (j, k), float(clr[c]), int(n[c])))
+                out.append(Verdict(False, ids[i], cl, nc))
         return out
+
+    def _periods_many(self, states: np.ndarray) -> np.ndarray:
+        """:meth:`_periods` of each row's speed (point mass), as one array: vectorised, and row by
+        row (``math.hypot``, exactly :meth:`_periods`) where the quotient under the ceiling is within
+        1e-6 of an integer, where ``np.hypot``'s last bit could change it."""
+        fam, a, dt = self.maneuvers, self.robot.a_max, self.robot.dt
+        k = fam.swerve_steps  # type: ignore[union-attr]
+        q = (np.hypot(states[:, 2], states[:, 3]) + a * dt * k) / (a * dt)
+        P = k + np.ceil(q).astype(np.int64) + 2
+        for c in np.nonzero(np.abs(q - np.round(q)) < 1e-6)[0].tolist():
+            P[c] = self._periods(math.hypot(float(states[c, 2]), float(states[c, 3])))
+        return P
 
     def _compiled_world(self, world: WorldModel, periods: int, at: int = 0) -> tuple | None:
         """What the compiled engine needs of ``world`` with a grid of at least ``periods`` periods:
@@ -479,25 +525,25 @@ class ICSChecker:
         sti = static_index(world.statics, world._cache) if world.statics else EMPTY_INDEX
         return (ws is not None, wsa, sti.arrays, trace)
 
-    def _in_range(self, s: np.ndarray) -> None:
+    def _in_range(self, s: np.ndarray, field: str = "state") -> None:
         """Refuse a state whose maneuvers leave the valid range (:mod:`safety.limits`): more than
         ``MAX_PERIODS`` periods or ``MAX_HORIZON`` seconds, or (uncapped) faster than ``MAX_SPEED``."""
         robot, fam = self.robot, self.maneuvers
         if self.body:
             P = self._periods(float(s[3]))
             if not (P <= LIM.MAX_PERIODS and P * robot.dt <= LIM.MAX_HORIZON):
-                raise InvalidInputError("state", s.tolist(), f"a state whose maneuvers take at most {LIM.MAX_PERIODS} "
+                raise InvalidInputError(field, s.tolist(), f"a state whose maneuvers take at most {LIM.MAX_PERIODS} "
                                         f"periods and {LIM.MAX_HORIZON:g} s (they may take {P} periods of {robot.dt:g} "
                                         "s: v / (a_max dt) too large; the valid range, docs/choices.md \"Limits\")")
             return
         speed = math.hypot(float(s[2]), float(s[3]))
         top = speed + fam.swerve_steps * robot.a_max * robot.dt
         if robot.v_max is None and not top <= LIM.MAX_SPEED:
-            raise InvalidInputError("state", s.tolist(), f"a state whose swerves stay below {LIM.MAX_SPEED:g} m/s "
+            raise InvalidInputError(field, s.tolist(), f"a state whose swerves stay below {LIM.MAX_SPEED:g} m/s "
                                     f"(they reach {top:.6g} m/s: the valid range, docs/choices.md \"Limits\")")
         P = self._periods(speed)
         if not (P <= LIM.MAX_PERIODS and P * robot.dt <= LIM.MAX_HORIZON):
-            raise InvalidInputError("state", s.tolist(), f"a state whose maneuvers take at most {LIM.MAX_PERIODS} periods "
+            raise InvalidInputError(field, s.tolist(), f"a state whose maneuvers take at most {LIM.MAX_PERIODS} periods "
                                     f"and {LIM.MAX_HORIZON:g} s (they may take {P} periods of {robot.dt:g} s: speed "
                                     "/ (a_max dt) too large; the valid range, docs/choices.md \"Limits\")")
 
@@ -1094,6 +1140,55 @@ class ICSChecker:
             hi = np.maximum(hi, x.max(axis=0))
         return np.minimum.reduce([lo[:, 0] - r - ws.xmin, lo[:, 1] - r - ws.ymin,
                                   ws.xmax - hi[:, 0] - r, ws.ymax - hi[:, 1] - r])
+
+
+#: a batch shorter than this runs on the calling thread (starting threads costs ~0.1 ms)
+PARALLEL_MIN = 256
+
+
+def _cores() -> int:
+    """The cores this process may run on (its CPU affinity where the system reports it)."""
+    import os
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _run_sliced(run, C: int, threads: int, mem: np.ndarray) -> None:
+    """``run(lo, hi, mem)`` over ``0 .. C`` in contiguous slices: on the calling thread with ``mem``
+    itself when ``threads == 1`` or the batch is short, else on ``threads`` threads taking ~8
+    slices each in turn (a run's states cost unevenly), each thread with its own copy of ``mem``.
+    The first exception of any thread is raised here, after all have stopped."""
+    threads = min(threads, C // (PARALLEL_MIN // 2)) if C >= PARALLEL_MIN else 1
+    if threads <= 1:
+        run(0, C, mem)
+        return
+    import itertools
+    import threading
+    parts = min(C, 8 * threads)
+    bounds = [C * q // parts for q in range(parts + 1)]
+    take = itertools.count()            # next() on a count is atomic under the GIL
+    errors: list[BaseException] = []
+
+    def worker(own: np.ndarray) -> None:
+        try:
+            while True:
+                q = next(take)
+                if q >= parts or errors:
+                    return
+                run(bounds[q], bounds[q + 1], own)
+        except BaseException as e:  # pragma: no cover - re-raised below
+            errors.append(e)
+    owns = [mem.copy() for _ in range(threads)]
+    pool = [threading.Thread(target=worker, args=(own,), daemon=True) for own in owns]
+    for t in pool:
+        t.start()
+    for t in pool:
+        t.join()
+    mem[:] = owns[0]                    # keep one thread's hints for the next call
+    if errors:  # pragma: no cover - the compiled call does not raise on validated input
+        raise errors[0]
 
 
 def _growths(world: WorldModel) -> np.ndarray:

@@ -4,6 +4,8 @@ Verdicts must be identical; the fast witness must be certified by the reference,
 and the fast clearance must be a lower bound of the reference's c(e).
 """
 
+import math
+
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
@@ -149,6 +151,49 @@ def test_the_compiled_batch_equals_one_check_per_state(robot, world, data):
             assert v.is_ics == ref.check(s, world).is_ics
 
 
+@settings(max_examples=25, deadline=None)
+@given(sst.robots(), sst.worlds(max_obstacles=6, max_speed=8.0), st.sampled_from(["ics", "passive"]),
+       st.integers(0, 2), st.integers(2, 5), st.data())
+def test_a_batch_on_threads_equals_one_call(robot, world, notion, at, threads, data):
+    """check_many on several threads (slices of the batch, each thread with its own probe memory)
+    gives exactly what one call on the calling thread gives - verdict, witness, clearance, count -
+    and each row what check gives; a batch of repeated and near-identical states too (the probe
+    memory's hints then come from other slices)."""
+    from safety.checker import PARALLEL_MIN
+    base = np.array([data.draw(sst.states(robot, world)) for _ in range(data.draw(st.integers(4, 12)))])
+    C = PARALLEL_MIN + data.draw(st.integers(0, 300))
+    states = base[np.arange(C) % len(base)] + data.draw(st.sampled_from([0.0, 1e-3])) * np.sin(np.arange(C))[:, None]
+    def t(v):
+        return (v.is_ics, v.witness, v.clearance, v.evaluated)
+    one = [t(v) for v in S.ICSChecker(robot, notion=notion).check_many(states, world, at_period=at, threads=1)]
+    chk = S.ICSChecker(robot, notion=notion)
+    for _ in range(2):                      # the second call starts from the hints the first kept
+        many = [t(v) for v in chk.check_many(states, world, at_period=at, threads=threads)]
+        assert many == one
+    single = S.ICSChecker(robot, notion=notion)
+    for c in range(0, C, 37):
+        assert t(single.check(states[c], world, at_period=at)) == one[c]
+
+
+@settings(max_examples=200)
+@given(sst.robots(), st.lists(st.tuples(st.integers(0, 60), st.floats(0, 2 * np.pi), st.sampled_from([0, 1, -1]),
+                                        st.floats(0.0, 1.0)), min_size=1, max_size=20))
+def test_the_batch_period_counts_are_those_of_one_state(robot, rows):
+    """The batch's period counts (vectorised, ``np.hypot``) are exactly the per-state ones
+    (``math.hypot``), also at speeds that make the quotient under the ceiling an integer give or
+    take an ulp (``n a dt`` in any direction), where the two hypots may differ in the last bit."""
+    chk = S.ICSChecker(robot)
+    vmax = robot.v_max if robot.v_max is not None else 20.0
+    X = []
+    for n, ang, ulp, frac in rows:
+        sp = min(n * robot.a_max * robot.dt, vmax) if frac < 0.7 else frac * vmax
+        sp = float(np.nextafter(sp, np.inf if ulp > 0 else -np.inf)) if ulp and sp > 0 else sp
+        X.append([0.0, 0.0, sp * np.cos(ang), sp * np.sin(ang)])
+    X = np.array(X)
+    want = [chk._periods(math.hypot(float(vx), float(vy))) for vx, vy in X[:, 2:]]
+    assert chk._periods_many(X).tolist() == want
+
+
 def test_the_batch_names_the_first_row_out_of_range():
     import pytest
     robot = S.PointMass(0.5, 3.0, 0.1, 5.0)
@@ -167,6 +212,16 @@ def test_the_batch_names_the_first_row_out_of_range():
             S.ICSChecker(robot_b).check(row, world)
         with pytest.raises(S.InvalidInputError, match=why):
             S.ICSChecker(robot_b).check_many(np.array([[0.0, 0.0, 0.0, 0.0], row]), world)
+    big = np.zeros((600, 4))                            # a large batch: the same rows, named
+    big[450, 1] = -2e4
+    with pytest.raises(S.InvalidInputError, match=r"states\[450\]"):
+        S.ICSChecker(robot).check_many(big, world)
+    big[450, 1] = 0.0
+    for robot_b, row in ((S.PointMass(0.3, 50.0, 0.1, 100.0), [0.0, 0.0, 95.2424049790511, 30.477603150615753]),
+                         (S.PointMass(0.3, 1.0, 0.1, 100.0), [0.0, 0.0, 49.52763289594871, 84.33180645358037])):
+        big[300] = row
+        with pytest.raises(S.InvalidInputError, match=r"states\[300\]"):
+            S.ICSChecker(robot_b).check_many(big, world)
     fast = S.PointMass(0.5, 3.0, 0.1, None)             # uncapped: the swerves' top speed is checked
     st_fast = np.array([[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 99.99, 0.0]])
     with pytest.raises(S.InvalidInputError, match=r"swerves stay below"):
