@@ -1302,3 +1302,88 @@ def integrate_one(px, py, vx, vy, ux0, uy0, k, a, dt, vcap, cap):
         starts[period, 2] = vx
         starts[period, 3] = vy
     return starts[: period + 1], controls[:period], period, admitted
+
+
+@njit(cache=True, fastmath=False)
+def cert_path(s, u, ux0, uy0, k, a, dt, vcap, m, has_ws, ws, rad):
+    """The path of a certificate (:func:`safety.certify.build_certificate`) with exactly its
+    arithmetic: the next state ``s1`` after ``u`` (``zoh_step``), the witness from it
+    (:func:`integrate_one`: ``(ux0, uy0)`` for ``k`` periods, then the brake), the samples ``pos[g]``
+    at ``t_g = g h`` (``p + v tau + (u / 2) tau^2`` in each period, the stop last), the robot's speed
+    bound on each sample interval (the larger end speed) and the exact wall clearance of the whole
+    path (end points and vertices, T3; ``inf`` without walls). A robot at rest staying at rest with
+    the brake as witness has one sample. Returns (s1, end state, pos, lspeed, walls, resting)."""
+    s1 = np.empty(4)
+    s1[0], s1[1], s1[2], s1[3] = period_end(s[0], s[1], s[2], s[3], u[0], u[1], dt, False)
+    cap = k + int(math.ceil((math.hypot(s1[2], s1[3]) + a * dt * k) / (a * dt))) + 2   # as integrate's
+    starts, controls, n, adm = integrate_one(s1[0], s1[1], s1[2], s1[3], ux0, uy0, k, a, dt, vcap, cap)
+    resting = n == 0 and s[2] == 0.0 and s[3] == 0.0 and u[0] == 0.0 and u[1] == 0.0
+    P = 0 if resting else n + 1        # resting: no period at all, the stop is the only sample
+    h = dt / m
+    G = P * m + 1
+    pos = np.empty((G, 2))
+    speed = np.empty(G)
+    lo_x = lo_y = np.inf
+    hi_x = hi_y = -np.inf
+    for p in range(P):
+        if p == 0:
+            sx, sy, svx, svy = s[0], s[1], s[2], s[3]
+            cx, cy = u[0], u[1]
+        else:
+            sx, sy, svx, svy = starts[p - 1, 0], starts[p - 1, 1], starts[p - 1, 2], starts[p - 1, 3]
+            cx, cy = controls[p - 1, 0], controls[p - 1, 1]
+        hx = 0.5 * cx
+        hy = 0.5 * cy
+        for i in range(m):
+            tau = i * h
+            g = p * m + i
+            pos[g, 0] = sx + svx * tau + hx * (tau * tau)
+            pos[g, 1] = sy + svy * tau + hy * (tau * tau)
+            speed[g] = math.hypot(svx + cx * tau, svy + cy * tau)
+        lo_x = min(lo_x, sx)
+        hi_x = max(hi_x, sx)
+        lo_y = min(lo_y, sy)
+        hi_y = max(hi_y, sy)
+        lo_x, hi_x = _vertex_extremes(sx, svx, cx, dt, lo_x, hi_x)
+        lo_y, hi_y = _vertex_extremes(sy, svy, cy, dt, lo_y, hi_y)
+    end = starts[n].copy()
+    pos[G - 1, 0] = end[0]
+    pos[G - 1, 1] = end[1]
+    speed[G - 1] = math.hypot(end[2], end[3])
+    lo_x = min(lo_x, end[0])
+    hi_x = max(hi_x, end[0])
+    lo_y = min(lo_y, end[1])
+    hi_y = max(hi_y, end[1])
+    lspeed = np.empty(G - 1)
+    for g in range(G - 1):
+        lspeed[g] = max(speed[g], speed[g + 1])
+    walls = np.inf
+    if has_ws:
+        walls = min(lo_x - rad - ws[0], lo_y - rad - ws[1], ws[2] - hi_x - rad, ws[3] - hi_y - rad)
+    return s1, end, pos, lspeed, walls, resting
+
+
+@njit(cache=True, fastmath=False)
+def cert_bounds(pos, lspeed, B, rho, R, w_first, w_rest, first, h):
+    """A certificate's distances ``|p(t_g) - b_i(t_g)|`` (N, G), the obstacles' speed bounds on each
+    interval (``w_first`` on the first ``first`` intervals, ``w_rest`` after) and the least
+    moving-phase bound ``((d_g - rho_g) + (d_{g+1} - rho_{g+1}) - (L_g + w_g) h) / 2 - R_i`` (T1, T10;
+    NaN if any is NaN, as numpy's ``min``), with the arithmetic of :func:`safety.certify.build_certificate`."""
+    N = B.shape[0]
+    G = pos.shape[0]
+    dist = np.empty((N, G))
+    W = np.empty((N, G - 1))
+    best = np.inf
+    nan = False
+    for i in range(N):
+        for g in range(G):
+            dist[i, g] = math.hypot(pos[g, 0] - B[i, g, 0], pos[g, 1] - B[i, g, 1])
+        for g in range(G - 1):
+            wg = w_first[i] if g < first else w_rest[i]
+            W[i, g] = wg
+            b = 0.5 * ((dist[i, g] - rho[i, g]) + (dist[i, g + 1] - rho[i, g + 1]) - (lspeed[g] + wg) * h) - R[i]
+            if b != b:
+                nan = True
+            elif b < best:
+                best = b
+    return dist, W, (np.nan if nan else best)

@@ -363,7 +363,71 @@ def _certify_body(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np.flo
 
 def build_certificate(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np.float64], witness: tuple[int, int],
                       world: WorldModel) -> Certificate:
-    """Assemble the certificate of ``u`` then ``witness`` (all numbers computed afresh, no culling)."""
+    """Assemble the certificate of ``u`` then ``witness`` (all numbers computed afresh, no culling):
+    compiled (:func:`safety._kernel.cert_path`, :func:`safety._kernel.cert_bounds`, the same
+    arithmetic bit for bit) when the checker is, else in numpy (:func:`_build_certificate_numpy`)."""
+    cw = checker._compiled_world(world, 1) if checker.compiled else None
+    if cw is None:
+        return _build_certificate_numpy(checker, s, u, witness, world)
+    from ._kernel import cert_bounds, cert_path, rest_distances
+    robot, fam, m = checker.robot, checker.maneuvers, checker.substeps
+    dt = robot.dt
+    h = dt / m
+    j, k = fam.validate(witness)
+    ux0, uy0 = (robot.a_max * fam._units[j]).tolist()  # type: ignore[attr-defined]
+    vcap = -1.0 if robot.v_max is None else robot.v_max * (1.0 + 1e-9)
+    has_ws, wsa = cw[5], cw[6]
+    s1, end, pos, lspeed, walls, resting = cert_path(s, u, ux0, uy0, k, robot.a_max, dt, vcap, m, has_ws, wsa,
+                                                     robot.radius)
+    P = (pos.shape[0] - 1) // m
+    frame = checker._frame(world, P)          # obstacle positions on this very grid (cached per model)
+    times = frame.times
+    N = len(world.obstacles)
+    first = min(m, len(times) - 1) if not resting else 0
+    clearance = np.inf
+    if N:
+        dist, w, low = cert_bounds(pos, lspeed, frame.obs_pos, frame.rho, frame.R, frame.w, _speeds_from(world, dt),
+                                   first, h)
+        cwP = checker._compiled_world(world, P)
+        rest = rest_distances(float(end[0]), float(end[1]), float(times[-1]), *cwP[8])  # type: ignore[index]
+        clearance = min(low, float((rest - frame.R_rest).min()))
+    else:
+        dist, rest, w = np.zeros((0, len(times))), np.zeros(0), np.empty((0, len(times) - 1))
+    clearance = min(clearance, walls)
+    return _finish(checker, s, u, s1, witness, world, times, lspeed, w, dist, end, rest, walls, clearance, pos)
+
+
+def _finish(checker: ICSChecker, s, u, s1, witness, world, times, lspeed, w, dist, end, rest, walls, clearance,
+            pos) -> Certificate:
+    """The static polygons' part (T15) and the :class:`Certificate` itself (both builders)."""
+    robot, fam, m = checker.robot, checker.maneuvers, checker.substeps
+    sd = None
+    if world.statics:      # the polygons (T15): exact signed distances at every sample, the rest exactly
+        from .static import statics_clearance
+        sd = statics_clearance(world.statics, pos)
+        h = robot.dt / m
+        r = robot.radius
+        if len(sd) > 1:
+            clearance = min(clearance, float((0.5 * (sd[:-1] + sd[1:] - lspeed * h) - r).min()))
+        clearance = min(clearance, float(sd[-1]) - r)
+    # every array is this certificate's own (a fresh result, or a copy), so it is frozen here rather
+    # than copied again by Certificate.__post_init__
+    own = [_frozen(a) for a in (s.copy(), u.copy(), s1, times.copy(), lspeed, w, dist, end[:2].copy(), rest)]
+    return Certificate(robot=robot, directions=fam.directions, swerve_steps=fam.swerve_steps, substeps=m,
+                       notion=checker.notion, margin=checker.margin, state=own[0], control=own[1], next_state=own[2],
+                       witness=witness, world_digest=world.digest(), times=own[3], robot_speed_bounds=own[4],
+                       obstacle_speed_bounds=own[5], distances=own[6], rest_point=own[7], rest_distances=own[8],
+                       wall_clearance=float(walls), clearance=float(clearance), static_distances=sd)
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)
+    return a
+
+
+def _build_certificate_numpy(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np.float64],
+                             witness: tuple[int, int], world: WorldModel) -> Certificate:
+    """:func:`build_certificate` in numpy (the vectorised engine's; the reference of the compiled one)."""
     robot, fam, m = checker.robot, checker.maneuvers, checker.substeps
     dt = robot.dt
     h = dt / m
@@ -421,20 +485,7 @@ def build_certificate(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np
         dist, rest = np.zeros((0, len(times))), np.zeros(0)
     walls = float(checker._walls(_path_plan(starts if P else end[None, :], ctrls, end), np.array([0]), world)[0])
     clearance = min(clearance, walls)
-    sd = None
-    if world.statics:      # the polygons (T15): exact signed distances at every sample, the rest exactly
-        from .static import statics_clearance
-        sd = statics_clearance(world.statics, pos)
-        h = dt / m
-        r = robot.radius
-        if len(sd) > 1:
-            clearance = min(clearance, float((0.5 * (sd[:-1] + sd[1:] - lspeed * h) - r).min()))
-        clearance = min(clearance, float(sd[-1]) - r)
-    return Certificate(robot=robot, directions=fam.directions, swerve_steps=fam.swerve_steps, substeps=m,
-                       notion=checker.notion, margin=checker.margin, state=s.copy(), control=u.copy(), next_state=s1, witness=witness,
-                       world_digest=world.digest(), times=times, robot_speed_bounds=lspeed, obstacle_speed_bounds=w,
-                       distances=dist, rest_point=end[:2].copy(), rest_distances=rest, wall_clearance=walls,
-                       clearance=float(clearance), static_distances=sd)
+    return _finish(checker, s, u, s1, witness, world, times, lspeed, w, dist, end, rest, walls, clearance, pos)
 
 
 def _path_plan(starts: np.ndarray, ctrls: np.ndarray, end: np.ndarray):

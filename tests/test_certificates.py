@@ -142,3 +142,43 @@ def test_the_digest_is_the_canonical_form_written_fast(world):
     assert world.digest() == world._digest_generic()
     again = S.WorldModel.from_dict(json.loads(json.dumps(world.to_dict())))
     assert again.digest() == world.digest()
+
+
+def _fields_identical(a, b):
+    """The field of ``a`` and ``b`` (certificates) that differs, bit for bit, or None."""
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if isinstance(x, np.ndarray) or isinstance(y, np.ndarray):
+            if x is None or y is None or x.shape != y.shape or x.dtype != y.dtype or not np.array_equal(x, y) \
+                    or x.flags.writeable or y.flags.writeable:
+                return f.name
+        elif type(x) is not type(y) or (x != y and not (x != x and y != y)):
+            return f.name
+    return None
+
+
+@settings(max_examples=150, deadline=None)
+@given(sst.robots(), sst.worlds(max_speed=8.0, growth=(0.0, 1.0)) | sst.worlds(max_speed=8.0, walls=True)
+       | sst.worlds(max_obstacles=0) | sst.worlds(max_obstacles=3, max_polygons=2), st.sampled_from(["ics", "passive"]),
+       st.booleans(), st.data())
+def test_the_compiled_certificate_is_the_numpy_one_bit_for_bit(robot, world, notion, resting, data):
+    """build_certificate's compiled path (safety._kernel.cert_path, cert_bounds) gives every field of
+    the numpy builder's certificate bit for bit - path samples, speed bounds, distances, the least
+    bound, walls, rest distances, the clearance - for any witness, also a robot at rest staying
+    at rest with the brake (one sample) and a world without obstacles; every array read-only; and
+    check_certificate accepts it whenever it is issued."""
+    from safety.certify import _build_certificate_numpy, build_certificate
+    chk = S.ICSChecker(robot, notion=notion)
+    s = np.array(data.draw(sst.states(robot, world)), float)
+    if resting:
+        s[2:] = 0.0
+        u = np.zeros(2) if data.draw(st.booleans()) else np.array(data.draw(sst.controls(robot)), float)
+    else:
+        u = np.array(data.draw(sst.controls(robot)), float)
+    mv = data.draw(st.sampled_from(chk.maneuvers.maneuvers))
+    fast = build_certificate(chk, s, u, tuple(mv), world)
+    slow = _build_certificate_numpy(chk, s, u, tuple(mv), world)
+    assert _fields_identical(fast, slow) is None, _fields_identical(fast, slow)
+    c = S.certify(chk, s, u, world)
+    if c.ok:
+        check_certificate(c, world, robot, notion=notion)
