@@ -10,7 +10,8 @@ closest admissible control it finds, with its certificate:
    the state is outside ICS_E.
 2. **Pool**: the Safe Control Kernel plus a polar grid of ``|u| <= a_max``
    (``rings x directions``); the ``budget`` controls nearest the nominal that
-   are nearer than the best so far are checked, nearest first.
+   are nearer than the best so far are checked, nearest first (one compiled scan,
+   :meth:`ICSChecker.first_admissible`, where the engine takes the model).
 3. **Projection** (the refinement): a convex program moves towards the nominal,
 
    .. math::  \\min_u |u - u_{nom}|^2 \\ \\text{s.t.}\\ |u| \\le a_{max},\\ A u \\le b ,
@@ -53,6 +54,7 @@ from .certify import Certificate, Refusal, certify
 from .checker import ICSChecker
 from .errors import InvalidInputError
 from .maneuvers import integrate
+from .robot import zoh_step
 from .model import HeadingModel
 from .world import WorldModel
 
@@ -246,6 +248,9 @@ class SafetyFilter:
         if not len(order):
             return None
         pool = pool[order]
+        got = checker.first_admissible(s, pool, world)     # the scan in one compiled call, nearest first
+        if got is not None:
+            return (pool[got[0]].copy(), got[1].witness) if got[0] >= 0 else None  # type: ignore[union-attr]
         tc = checker.transitions_clearance(s, pool, world)
         sp1 = np.maximum(s[3] + pool[:, 0] * robot.dt, 0.0) if self.box else np.hypot(*(s[2:][None, :] + pool * robot.dt).T)
         ok = (tc > checker.margin) & np.array([robot.speed_ok(float(x)) for x in sp1])
@@ -255,7 +260,12 @@ class SafetyFilter:
             size = sizes.pop(0) if sizes else len(idx)
             group = idx[pos: pos + size]
             pos += len(group)
-            states = np.array([robot.step(s, pool[i]) for i in group])
+            if self.box:
+                states = np.array([robot.step(s, pool[i]) for i in group])
+            else:               # robot.step's arithmetic (zoh_step) row by row, without its validation
+                p1, v1 = zoh_step(np.broadcast_to(s[:2], (len(group), 2)), np.broadcast_to(s[2:], (len(group), 2)),
+                                  pool[group], robot.dt)
+                states = np.concatenate([p1, v1], axis=1)
             for i, v in zip(group, checker.check_many(states, world, at_period=1)):
                 if not v.is_ics:
                     return pool[i].copy(), v.witness
@@ -287,25 +297,28 @@ class SafetyFilter:
         h = robot.dt / checker.substeps
         Lmax = float(np.max(cert.robot_speed_bounds)) if len(cert.robot_speed_bounds) else 0.0
         B = world.centres(times)
-        targets = [(B[i], robot.radius + o.radius + checker.margin + 0.5 * (Lmax + o.speed_bound) * h + self.buffer)
-                   for i, o in enumerate(world.obstacles)]
-        return self._linear_rows(P0, J, u0, targets, world.workspace, robot.radius + checker.margin + self.buffer)
+        obs = world.obstacles
+        need = (robot.radius + np.array([o.radius for o in obs], float) + checker.margin
+                + 0.5 * (Lmax + np.array([o.speed_bound for o in obs], float)) * h + self.buffer)
+        return self._linear_rows(P0, J, u0, B, need, world.workspace, robot.radius + checker.margin + self.buffer)
 
-    def _linear_rows(self, P0: np.ndarray, J: np.ndarray, u0: np.ndarray, targets: list, ws, r_wall: float):
-        """The rows ``A u <= b`` keeping each sample ``P0[g] + J[g] (u - u0)`` at least ``need`` from each
-        target's centre ``Bi[g]`` (``targets``: pairs ``(Bi, need)``) and ``r_wall`` inside the walls."""
+    def _linear_rows(self, P0: np.ndarray, J: np.ndarray, u0: np.ndarray, B: np.ndarray, need: np.ndarray, ws,
+                     r_wall: float):
+        """The rows ``A u <= b`` keeping each sample ``P0[g] + J[g] (u - u0)`` at least ``need[i]`` from
+        each obstacle's centre ``B[i, g]`` (``B`` (N, G, 2), obstacle by obstacle) and ``r_wall`` inside the
+        walls."""
         rows: list = []
         rhs: list = []
         slack: list = []
-        for Bi, need in targets:
-            diff = P0 - Bi
-            d = np.hypot(*diff.T)
-            n = diff / np.maximum(d, 1e-12)[:, None]
+        if B.shape[0]:
+            diff = P0[None] - B
+            d = np.hypot(diff[..., 0], diff[..., 1])
+            n = diff / np.maximum(d, 1e-12)[..., None]
             # d + n^T J (u - u0) >= need   <=>   -(n^T J) u <= d - need - n^T J u0
-            g = np.einsum("gi,gij->gj", n, J)
-            rows.append(-g)
-            rhs.append(d - need - g @ u0)
-            slack.append(d - need)
+            g = np.einsum("ngi,gij->ngj", n, J)
+            rows.append(-g.reshape(-1, 2))
+            rhs.append((d - need[:, None] - g @ u0).ravel())
+            slack.append((d - need[:, None]).ravel())
         if ws is not None:
             for ax, lo, hi in ((0, ws.xmin, ws.xmax), (1, ws.ymin, ws.ymax)):
                 gx = J[:, ax, :]
@@ -344,12 +357,12 @@ class SafetyFilter:
         grid_t = np.arange(G) * h                                      # the path's sample times (0 .. stop)
         times = np.repeat(grid_t, D)
         Lmax = float(np.max(cert.disk_speed_bounds)) if cert.disk_speed_bounds.size else 0.0
-        B = world.centres(grid_t)                                      # (N, G, 2)
-        targets = [(np.repeat(B[i], D, axis=0),
-                    robot.radius + o.radius_at(float(times[-1])) + checker.margin
-                    + 0.5 * (Lmax + o.speed_bound + o.growth) * h + cert.position_error + self.buffer)
-                   for i, o in enumerate(world.obstacles)]
-        return self._linear_rows(P0, J, u0, targets, world.workspace,
+        B = np.repeat(world.centres(grid_t), D, axis=1)               # (N, G D, 2)
+        obs = world.obstacles
+        need = (robot.radius + np.array([o.radius_at(float(times[-1])) for o in obs], float) + checker.margin
+                + 0.5 * (Lmax + np.array([o.speed_bound for o in obs], float) + np.array([o.growth for o in obs], float))
+                * h + cert.position_error + self.buffer)
+        return self._linear_rows(P0, J, u0, B, need, world.workspace,
                                  robot.radius + checker.margin + 0.5 * Lmax * h + cert.position_error + self.buffer)
 
     def _tightest(self, rows: list, rhs: list, slack: list) -> tuple[np.ndarray, np.ndarray]:

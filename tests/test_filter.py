@@ -48,6 +48,29 @@ def test_filter_returns_the_nominal_when_admissible_and_only_checked_certificate
     assert np.hypot(*res.control) <= robot.a_max * (1 + 1e-9)
 
 
+@settings(max_examples=40, deadline=None)
+@given(sst.robots(v_max=(1.0, 6.0), allow_no_cap=False), st.data())
+def test_the_filter_decides_alike_on_either_engine(robot, data):
+    """The filter on the vectorised engine (``compiled=False``: its pool scan checks transitions and
+    next states in numpy, its certificates are built in numpy) and on the compiled one (one compiled
+    scan of the pool, the compiled certificate builder): each certificate is accepted, and away from
+    the margin both return the same control."""
+    world = data.draw(sst.worlds(max_obstacles=4, max_speed=robot.v_max))
+    s = data.draw(sst.states(robot, world))
+    u = data.draw(sst.controls(robot) | st.just(_aim_at_nearest(s, world, robot.a_max)))
+    got = []
+    for compiled in (True, False):
+        checker = S.ICSChecker(robot, S.BrakingManeuvers(8, 4), compiled=compiled)
+        res = S.SafetyFilter(checker, rings=2, directions=8).filter(s, u, world)
+        if res.certificate is not None:
+            check_certificate(res.certificate, world, robot=robot)
+        got.append(res)
+    fast, slow = got
+    near_margin = any(r.certificate is not None and r.certificate.clearance < 1e-3 for r in got)
+    if not near_margin and fast.certificate is not None and slow.certificate is not None:
+        assert np.array_equal(fast.control, slow.control) and fast.modified == slow.modified
+
+
 def test_filtered_adversarial_controller_never_collides():
     """Closed loop, time-consistent model (linear and periodic obstacles, walls), the nominal
     controller aiming at the nearest obstacle: zero collisions in continuous time."""
