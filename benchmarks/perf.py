@@ -424,7 +424,8 @@ def goals_figures(seed: int, steps: int, inf_obstacles: int = 200, inf_steps: in
     of a paper-preset run (t_F = 5 s), interleaved (the two alternate which goes first), each with a
     fresh model; where ICS-AVOID's time goes (preparing the fresh model for the compiled engine, the
     compiled scan, the rest); its decisions at full knowledge among ``inf_obstacles`` obstacles;
-    ``check_many`` throughput on the run's states and on states near obstacles."""
+    ``check_many`` throughput on the run's states and on states near obstacles, with one thread per
+    core (the default) and with one thread."""
     cfg = BenchmarkConfig()
     sc, samples = _run_states(cfg, seed, 5.0, steps)
     robot = cfg.robot()
@@ -472,15 +473,19 @@ def goals_figures(seed: int, steps: int, inf_obstacles: int = 200, inf_steps: in
     w = world_model(sc.truth(30.0), 5.0)
     run_states = np.array([s for s, _, _ in samples])
     near = np.array(_states_near(w, 2000, np.random.default_rng(seed + 1), float(robot.v_max or 5.0)))
+    from safety.checker import _cores
     thr = {}
     for label, X in (("run_states", run_states), ("near_obstacles", near)):
         checker.check_many(X[:4], w)
-        rates = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            checker.check_many(X, w)
-            rates.append(len(X) / (time.perf_counter() - t0))
-        thr[label] = {"states": len(X), "states_per_s": float(np.median(rates))}
+        rec: dict = {"states": len(X), "threads": _cores()}
+        for key, threads in (("states_per_s", None), ("states_per_s_one_thread", 1)):
+            rates = []
+            for _ in range(3):
+                t0 = time.perf_counter()
+                checker.check_many(X, w, threads=threads)
+                rates.append(len(X) / (time.perf_counter() - t0))
+            rec[key] = float(np.median(rates))
+        thr[label] = rec
     res["check_many"] = thr
     return res
 
@@ -623,7 +628,8 @@ def main(argv=None) -> int:
         r = res["goals"][k]
         print(f"| ICS-AVOID decision, t_F = inf, {k[4:]} obstacles (ms) | {r['ms_median']:.2f} | {r['ms_p99']:.2f} |")
         for label, r in res["goals"]["check_many"].items():
-            print(f"| check_many, {label} ({r['states']} states): states per second | {r['states_per_s']:.0f} | |")
+            print(f"| check_many, {label} ({r['states']} states): states per second, {r['threads']} threads "
+                  f"(one thread) | {r['states_per_s']:.0f} ({r['states_per_s_one_thread']:.0f}) | |")
         for label, r in res.get("first_call", {}).items():
             extra = f" (the precompile itself: {r['precompile_s']:.1f} s)" if "precompile_s" in r else ""
             print(f"| first call, {label.replace('_', ' ')}: imports + first check + first decision (s) | "

@@ -902,6 +902,30 @@ def reach(speed, a, dt, vmax, kmax):
 
 
 @njit(cache=True, fastmath=False)
+def _fill_prefix(state, pre, bad, j, ux, uy, dt, vmax, kmax):
+    """:func:`check_kernel`'s swerve prefixes of direction ``j`` (control ``(ux, uy)``): ``pre[j, i]``
+    the state after ``i`` periods of it (zoh_step's arithmetic, :func:`period_end`), ``bad[j]`` the
+    first ``i`` whose end speed exceeds ``v_max`` (``kmax + 1``: none)."""
+    px = state[0]
+    py = state[1]
+    vx = state[2]
+    vy = state[3]
+    pre[j, 0, 0] = px
+    pre[j, 0, 1] = py
+    pre[j, 0, 2] = vx
+    pre[j, 0, 3] = vy
+    bad[j] = kmax + 1
+    for i in range(1, kmax + 1):
+        px, py, vx, vy = period_end(px, py, vx, vy, ux, uy, dt, False)
+        pre[j, i, 0] = px
+        pre[j, i, 1] = py
+        pre[j, i, 2] = vx
+        pre[j, i, 3] = vy
+        if vmax > 0.0 and bad[j] > kmax and math.hypot(vx, vy) > vmax * (1.0 + SPEED_RTOL):
+            bad[j] = i
+
+
+@njit(cache=True, fastmath=False)
 def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0, w, R, rho, Rr, has_ws, ws, st,
                  ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi,
                  mem, wb, latest=False):
@@ -933,27 +957,11 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
         kmax = max(kmax, order[oi, 1])
     S, D = reach(math.hypot(state[2], state[3]), a, dt, vmax, kmax)
     # the swerve prefixes: the state after i periods of u_j (shared by every e(j, k >= i)), and the
-    # first i whose end speed exceeds v_max (e(j, k) is in E(s) iff k < bad[j]) - zoh_step's arithmetic
+    # first i whose end speed exceeds v_max (e(j, k) is in E(s) iff k < bad[j]) - zoh_step's arithmetic;
+    # direction j's filled when its first maneuver is reached (most checks need one or two directions)
     nd = units.shape[0]
     pre = np.empty((nd, kmax + 1, 4))
-    bad = np.full(nd, kmax + 1)
-    for jd in range(nd):
-        px = state[0]
-        py = state[1]
-        vx = state[2]
-        vy = state[3]
-        pre[jd, 0, 0] = px
-        pre[jd, 0, 1] = py
-        pre[jd, 0, 2] = vx
-        pre[jd, 0, 3] = vy
-        for i in range(1, kmax + 1):
-            px, py, vx, vy = period_end(px, py, vx, vy, a * units[jd, 0], a * units[jd, 1], dt, False)
-            pre[jd, i, 0] = px
-            pre[jd, i, 1] = py
-            pre[jd, i, 2] = vx
-            pre[jd, i, 3] = vy
-            if vmax > 0.0 and bad[jd] > kmax and math.hypot(vx, vy) > vmax * (1.0 + SPEED_RTOL):
-                bad[jd] = i
+    bad = np.full(nd, -1)
     culled = False
     best_t = -np.inf
     rest_first = False
@@ -970,6 +978,8 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
         k = order[oi, 1]
         ux_sw = a * units[j, 0]
         uy_sw = a * units[j, 1]
+        if bad[j] < 0:
+            _fill_prefix(state, pre, bad, j, a * units[j, 0], a * units[j, 1], dt, vmax, kmax)
         if k > 0 and k >= bad[j]:
             continue                  # not in E(s): a swerve period ends above v_max
         mid = j * K1 + k
