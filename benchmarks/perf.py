@@ -424,8 +424,9 @@ def goals_figures(seed: int, steps: int, inf_obstacles: int = 200, inf_steps: in
     of a paper-preset run (t_F = 5 s), interleaved (the two alternate which goes first), each with a
     fresh model; where ICS-AVOID's time goes (preparing the fresh model for the compiled engine, the
     compiled scan, the rest); its decisions at full knowledge among ``inf_obstacles`` obstacles;
-    ``check_many`` throughput on the run's states and on states near obstacles, with one thread per
-    core (the default) and with one thread."""
+    ``check_many`` throughput on the run's states (in the run's order: warm-started, the default)
+    and on states near obstacles, with one thread per core (the default) and with one thread,
+    medians of seven calls."""
     cfg = BenchmarkConfig()
     sc, samples = _run_states(cfg, seed, 5.0, steps)
     robot = cfg.robot()
@@ -480,7 +481,7 @@ def goals_figures(seed: int, steps: int, inf_obstacles: int = 200, inf_steps: in
         rec: dict = {"states": len(X), "threads": _cores()}
         for key, threads in (("states_per_s", None), ("states_per_s_one_thread", 1)):
             rates = []
-            for _ in range(3):
+            for _ in range(7):
                 t0 = time.perf_counter()
                 checker.check_many(X, w, threads=threads)
                 rates.append(len(X) / (time.perf_counter() - t0))

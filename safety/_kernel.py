@@ -577,7 +577,7 @@ def _flag(x):
 
 @njit(cache=True, fastmath=False)
 def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, margin, B, g0, G, w, R, rho,
-                 act, nact, work, qbuf, info, clr, has_ws, ws, rad, st):
+                 act, nact, work, qbuf, info, clr, has_ws, ws, rad, st, lbs):
     """The moving phase of one path, with early exit: ``(fx, fy)`` for ``nfirst`` periods, ``(sx, sy)``
     for ``k`` periods, then (``brake``) braking to rest. Robot time ``t_g = g h`` meets grid column
     ``g0 + g``; obstacles ``act[:nact]`` only; ``clr`` the bound so far; ``work`` (3, N) and ``qbuf``
@@ -599,6 +599,11 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
     then the interval bounds when it does not decide; their failures are dated the same way (and
     not memorised in ``info``). The signed distances are capped at ``pad``, more than any bound
     can need to exceed the margin (a capped value never turns a passing bound into a failing one).
+
+    ``lbs`` (empty: none): a lower bound on each obstacle's whole-period and interval bounds along
+    the path, with ``act[:nact]`` in increasing order of it; after each period the obstacles whose
+    bound is at least ``clr`` so far are left out: none of their later bounds could lower ``clr``
+    (which only falls) or fail, so the verdict, the clearance and the failure time are the same.
 
     Returns ``(status, clr, fail_t, x, y, vx, vy, periods)``: status 0 = passed (``clr > margin``;
     ``x, y, vx, vy`` the end state after ``periods``), 1 = a bound ``<= margin`` (``fail_t`` the start of
@@ -718,6 +723,9 @@ def moving_phase(px, py, vx, vy, nfirst, fx, fy, k, sx, sy, brake, a, dt, m, mar
         for ii in range(nact):
             i = act[ii]
             work[0, i] = work[1, i]
+        if lbs.shape[0] > 0:
+            while nact > 0 and lbs[act[nact - 1]] >= clr:
+                nact -= 1
         g += m
         sp_prev = sp_end
         sd_prev = sd_end
@@ -965,6 +973,21 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
     culled = False
     best_t = -np.inf
     rest_first = False
+    # Before the broad phase (the first maneuver's moving phase): with the window's boxes, each
+    # obstacle's bound ``LB_i = |p - box_i| - rho_max_i - D - (S + w_i) (dt + h) / 2 - R_i`` (less
+    # BOX_SLACK) is at most every whole-period bound (its two end distances are each at least
+    # ``|p - box_i| - rho_max_i - D``, its speeds at most S) and every interval bound of the path;
+    # moving_phase leaves an obstacle out once ``LB_i`` reaches the clearance so far (the same result)
+    no_lb = np.empty(0)
+    lb0 = no_lb
+    act0 = act
+    if wb.shape[0] == N and N > 1:
+        lb0 = np.empty(N)
+        for i in range(N):
+            gx = max(wb[i, 0] - state[0], state[0] - wb[i, 2], 0.0)
+            gy = max(wb[i, 1] - state[1], state[1] - wb[i, 3], 0.0)
+            lb0[i] = norm(gx, gy) - wb[i, 4] - D - 0.5 * (S + w[i]) * (dt + h) - R[i] - BOX_SLACK
+        act0 = np.argsort(lb0)
     for oi in range(order.shape[0]):
         if not culled and oi > 0:
             nact, low = cull_boxed(state[0], state[1], S, D, g0, G, B, w, R, rho, margin, h, act, wb)
@@ -1025,7 +1048,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
                 info[0] = -1
                 status, clr, fail_t, px, py, vx, vy, period = moving_phase(
                     state[0], state[1], state[2], state[3], _int(0), 0.0, 0.0, k, ux_sw, uy_sw, _flag(True), a, dt, m, margin,
-                    B, g0, G, w, R, rho, act, nact, work, qbuf, info, min(low, rc), has_ws, ws, rad, st)
+                    B, g0, G, w, R, rho, act, nact, work, qbuf, info, min(low, rc), has_ws, ws, rad, st, no_lb)
                 if info[0] >= 0:
                     mem[mid, 0] = info[0]
                     mem[mid, 1] = info[1]
@@ -1037,9 +1060,11 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
                     rest_first = False
                 continue
         info[0] = -1
+        use_act = act if culled else act0
+        use_lb = no_lb if culled else lb0
         status, clr, fail_t, px, py, vx, vy, period = moving_phase(
             state[0], state[1], state[2], state[3], _int(0), 0.0, 0.0, k, ux_sw, uy_sw, _flag(True), a, dt, m, margin,
-            B, g0, G, w, R, rho, act, nact, work, qbuf, info, low, has_ws, ws, rad, st)
+            B, g0, G, w, R, rho, use_act, nact, work, qbuf, info, low, has_ws, ws, rad, st, use_lb)
         if info[0] >= 0:
             mem[mid, 0] = info[0]
             mem[mid, 1] = info[1]
@@ -1064,24 +1089,47 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
 @njit(cache=True, fastmath=False, nogil=True)
 def check_batch(states, Gs, a, dt, vmax, rad, m, margin, units, order, B, g0, t0, w, R, rho, Rr, has_ws, ws, st,
                 ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi,
-                mem, out_idx, out_clr, out_n):
+                mem, first, block, out_idx, out_clr, out_n):
     """:func:`check_kernel` for every row of ``states`` ``(C, 4)`` in one call (``Gs[c]``: the samples
-    that bound row c's maneuvers), in order, sharing ``mem``: ``out_idx[c]``, ``out_clr[c]``,
-    ``out_n[c]`` as check_kernel returns them (index -2: the grid is too short for that row). It
-    releases the GIL, so :meth:`safety.ICSChecker.check_many` runs slices of a batch on several
-    threads at once (each with its own ``mem``: the results do not depend on it)."""
+    that bound row c's maneuvers), in order, sharing ``mem``: ``out_idx[c]`` (an index into ``order``),
+    ``out_clr[c]``, ``out_n[c]`` as check_kernel returns them (index -2: the grid is too short for that
+    row). With ``block > 0``, row c is warm-started: its order puts the previous row's certified
+    maneuver first (the rest in ``order``'s order), as :meth:`safety.ICSChecker.check` with that hint
+    does, except at the first row of each block of ``block`` rows counted from ``first`` (the batch
+    row of ``states[0]``) and after a row with no certified maneuver, which start from ``order``. It
+    releases the GIL, so :meth:`safety.ICSChecker.check_many` runs slices of a batch (starting at
+    block boundaries) on several threads at once (each with its own ``mem``: the results do not
+    depend on it)."""
     Gw = 0
     for c in range(states.shape[0]):
         Gw = max(Gw, min(Gs[c], B.shape[1] - g0))
     wb = window_boxes(B, rho, g0, Gw) if states.shape[0] > 1 else np.empty((0, 5))
+    warm = order.copy()
+    prev = -1
     for c in range(states.shape[0]):
-        idx, clr, n, late = check_kernel(states[c], a, dt, vmax, rad, m, margin, units, order, B, g0, Gs[c], t0, w,
+        if block > 0 and (first + c) % block == 0:
+            prev = -1
+        use = order
+        if prev > 0:          # the previous row's maneuver first, then order's others in order
+            warm[0, 0] = order[prev, 0]
+            warm[0, 1] = order[prev, 1]
+            for i in range(prev):
+                warm[i + 1, 0] = order[i, 0]
+                warm[i + 1, 1] = order[i, 1]
+            for i in range(prev + 1, order.shape[0]):
+                warm[i, 0] = order[i, 0]
+                warm[i, 1] = order[i, 1]
+            use = warm
+        idx, clr, n, late = check_kernel(states[c], a, dt, vmax, rad, m, margin, units, use, B, g0, Gs[c], t0, w,
                                          R, rho, Rr, has_ws, ws, st, ray_t, ray_o, ray_v, ray_dir, seg_first,
                                          seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi, mem, wb,
                                          False)
+        if idx >= 0 and prev > 0:     # back to an index into order
+            idx = prev if idx == 0 else (idx - 1 if idx <= prev else idx)
         out_idx[c] = idx
         out_clr[c] = clr
         out_n[c] = n
+        prev = idx if block > 0 and idx >= 0 else -1
 
 
 @njit(cache=True, fastmath=False)
@@ -1119,7 +1167,7 @@ def first_admissible(state, controls, still, usable, want, score, a, dt, vmax, r
         uy = controls[c, 1]
         status, tc, ft, px, py, vx, vy, per = moving_phase(
             state[0], state[1], state[2], state[3], _int(1), ux, uy, _int(0), 0.0, 0.0, _flag(False), a, dt, m, margin,
-            B, _int(0), m + 1, w, R, rho, act, N, work, qbuf, info, np.inf, has_ws, ws, rad, st)
+            B, _int(0), m + 1, w, R, rho, act, N, work, qbuf, info, np.inf, has_ws, ws, rad, st, np.empty(0))
         if status == 2:
             return -2, -1, 0.0, 0.0, checked
         if want[c] and status == 1:

@@ -75,6 +75,20 @@ class Verdict:
     evaluated: int = 0
 
 
+def _verdict(is_ics: bool, witness: tuple[int, int] | None, clearance: float, evaluated: int,
+             _new=object.__new__) -> Verdict:
+    """``Verdict(is_ics, witness, clearance, evaluated)``, the same object (fields, equality, hash),
+    made without the frozen dataclass's ``__init__`` (four ``object.__setattr__`` calls, a third of
+    a large batch's work after its compiled call)."""
+    v = _new(Verdict)
+    d = v.__dict__
+    d["is_ics"] = is_ics
+    d["witness"] = witness
+    d["clearance"] = clearance
+    d["evaluated"] = evaluated
+    return v
+
+
 @dataclass(frozen=True)
 class _Frame:
     """Per-check data shared by all chunks: the sample grid and obstacle positions on it."""
@@ -308,13 +322,19 @@ class ICSChecker:
         return Verdict(True, None, float("-inf"), len(idx_all))
 
     def check_many(self, states: ArrayLike, world: WorldModel, batch: int = 1024,
-                   at_period: int = 0, threads: int | None = None) -> list[Verdict]:
+                   at_period: int = 0, threads: int | None = None, warm: bool = True) -> list[Verdict]:
         """:meth:`check` for many states ``(C, 4)`` at once (the same verdicts; the witness may be
         another certified maneuver). Validated as :meth:`check` validates one state: every row finite
         and in range, an ``(C, 4)`` array of real numbers (``C = 0`` gives ``[]``); raises
         :class:`InvalidInputError` naming the bad row or argument. ``threads``: how many threads the
         compiled engine may use for a large batch (None: one per core this process may use; 1: the
-        calling thread only); the results do not depend on it."""
+        calling thread only); the results do not depend on it.
+
+        The compiled engine (point mass) gives row ``c`` exactly what ``check(states[c], world,
+        hint)`` gives, with ``hint`` the previous row's witness when ``warm`` (a log's consecutive
+        states are neighbours: their witnesses mostly agree) - none for a row in ICS_E before it, for
+        the first row of each block of :data:`WARM_BLOCK` rows (so threads can start there) and
+        without ``warm``, whose rows are each checked as ``check(states[c], world)``."""
         from .maneuvers import integrate
         if isinstance(states, (list, tuple)) and len(states) == 0:
             return []
@@ -333,7 +353,7 @@ class ICSChecker:
         if self.body:
             return [self._check_body(st, world, None, at_period) for st in states]
         if self.compiled:   # one compiled call for the batch (per thread), each state with early exit
-            got = self._check_batch_compiled(states, world, at_period, threads)
+            got = self._check_batch_compiled(states, world, at_period, threads, warm)
             if got is not None:
                 return got
         fam = self.maneuvers
@@ -386,7 +406,7 @@ class ICSChecker:
         return P <= LIM.MAX_PERIODS * tight and P * robot.dt <= LIM.MAX_HORIZON * tight
 
     def _check_batch_compiled(self, states: np.ndarray, world: WorldModel, at: int,
-                              threads: int = 1) -> list[Verdict] | None:
+                              threads: int = 1, warm: bool = True) -> list[Verdict] | None:
         """:meth:`_check_compiled` (no hint) for every row of ``states`` in one compiled call
         (:func:`safety._kernel.check_batch`; with ``threads > 1`` and a large batch, slices of it on
         that many threads, each with its own copy of the probe memory - a hint only, so the results
@@ -413,20 +433,22 @@ class ICSChecker:
         def run(lo: int, hi: int, mem: np.ndarray) -> None:
             _kernel.check_batch(X[lo:hi], Gs[lo:hi], robot.a_max, robot.dt, vmax,  # type: ignore[call-arg]
                                 robot.radius, m, self.margin, fam._units, order, B, at * m, at * robot.dt, w, R, rho,  # type: ignore[attr-defined]
-                                Rr, has_ws, wsa, sti, *trace, mem, idx[lo:hi], clr[lo:hi], n[lo:hi])
-        _run_sliced(run, C, threads, self._mem)
+                                Rr, has_ws, wsa, sti, *trace, mem, lo, block, idx[lo:hi], clr[lo:hi], n[lo:hi])
+        block = WARM_BLOCK if warm else 0
+        _run_sliced(run, C, threads, self._mem, WARM_BLOCK)
         out: list[Verdict] = []
         ids = [(0, 0) if k == 0 else (j, k) for j, k in order.tolist()]
         for c, (i, cl, nc) in enumerate(zip(idx.tolist(), clr.tolist(), n.tolist())):
             if i == -2:     # pragma: no cover - the period bound is generous
-                v = self._check_compiled(states[c], world, None, at=at)
+                hint = out[-1].witness if block and c % block and out and not out[-1].is_ics else None
+                v = self._check_compiled(states[c], world, hint, at=at)
                 if v is None:
                     return None
                 out.append(v)
             elif i < 0:
-                out.append(Verdict(True, None, float("-inf"), nc))
+                out.append(_verdict(True, None, -math.inf, nc))
             else:
-                out.append(Verdict(False, ids[i], cl, nc))
+                out.append(_verdict(False, ids[i], cl, nc))
         return out
 
     def _periods_many(self, states: np.ndarray) -> np.ndarray:
@@ -1145,6 +1167,11 @@ class ICSChecker:
 #: a batch shorter than this runs on the calling thread (starting threads costs ~0.1 ms)
 PARALLEL_MIN = 256
 
+#: :meth:`ICSChecker.check_many` warm-starts each row from the previous row's witness within blocks
+#: of this many rows (a block's first row starts cold, so a batch's slices can run on threads from
+#: block boundaries with the results of one call).
+WARM_BLOCK = 16
+
 
 def _cores() -> int:
     """The cores this process may run on (its CPU affinity where the system reports it)."""
@@ -1155,19 +1182,25 @@ def _cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def _run_sliced(run, C: int, threads: int, mem: np.ndarray) -> None:
+def _run_sliced(run, C: int, threads: int, mem: np.ndarray, align: int = 1) -> None:
     """``run(lo, hi, mem)`` over ``0 .. C`` in contiguous slices: on the calling thread with ``mem``
-    itself when ``threads == 1`` or the batch is short, else on ``threads`` threads taking ~8
-    slices each in turn (a run's states cost unevenly), each thread with its own copy of ``mem``.
-    The first exception of any thread is raised here, after all have stopped."""
+    itself when ``threads == 1`` or the batch is short, else on ``threads`` threads taking slices
+    in turn (the calling thread with ``mem``, the others each with a copy of it): each slice ``1 / (2 threads)`` of the rows left (a
+    run's states cost unevenly, so the last slices are short: no thread waits long for another),
+    none shorter than ``C / 64`` or ``align``, every one starting at a multiple of ``align``. The first exception of any thread is raised
+    here, after all have stopped."""
     threads = min(threads, C // (PARALLEL_MIN // 2)) if C >= PARALLEL_MIN else 1
     if threads <= 1:
         run(0, C, mem)
         return
     import itertools
     import threading
-    parts = min(C, 8 * threads)
-    bounds = [C * q // parts for q in range(parts + 1)]
+    bounds = [0]                        # guided: each slice a share of what is left, down to ~C / 64
+    least = max(align, -(-C // 64) // align * align)
+    while bounds[-1] < C:
+        size = -(-(C - bounds[-1]) // (2 * threads))
+        bounds.append(min(C, bounds[-1] + max(least, -(-size // align) * align)))
+    parts = len(bounds) - 1
     take = itertools.count()            # next() on a count is atomic under the GIL
     errors: list[BaseException] = []
 
@@ -1180,13 +1213,13 @@ def _run_sliced(run, C: int, threads: int, mem: np.ndarray) -> None:
                 run(bounds[q], bounds[q + 1], own)
         except BaseException as e:  # pragma: no cover - re-raised below
             errors.append(e)
-    owns = [mem.copy() for _ in range(threads)]
+    owns = [mem.copy() for _ in range(threads - 1)]
     pool = [threading.Thread(target=worker, args=(own,), daemon=True) for own in owns]
     for t in pool:
         t.start()
+    worker(mem)                         # the calling thread is one of them (its hints are kept)
     for t in pool:
         t.join()
-    mem[:] = owns[0]                    # keep one thread's hints for the next call
     if errors:  # pragma: no cover - the compiled call does not raise on validated input
         raise errors[0]
 

@@ -34,12 +34,13 @@ def tvdw_scan(state, controls, a, dt, rad, m, margin, B, G, w, R, rho, has_ws, w
     nact = N
     low = np.inf
     S, D = reach(math.hypot(state[2], state[3]), a, dt, -1.0, 1)
+    no_lb = np.empty(0)
     for c in range(controls.shape[0]):
         if c == 1:
             nact, low = cull(state[0], state[1], S, D, 0, G, B, w, R, rho, margin, h, act)
         status, clr, ft, px, py, vx, vy, per = moving_phase(
             state[0], state[1], state[2], state[3], 1, controls[c, 0], controls[c, 1], 0, 0.0, 0.0, True,
-            a, dt, m, margin, B, 0, G, w, R, rho, act, nact, work, qbuf, info, low, has_ws, ws, rad, st)
+            a, dt, m, margin, B, 0, G, w, R, rho, act, nact, work, qbuf, info, low, has_ws, ws, rad, st, no_lb)
         if status == 2:
             return -2, 0.0, c + 1
         if status == 0:

@@ -135,18 +135,25 @@ def test_batched_checks_equal_the_reference(robot, world, data):
 @given(sst.robots(), sst.worlds(max_obstacles=5, max_speed=8.0), st.data())
 def test_the_compiled_batch_equals_one_check_per_state(robot, world, data):
     """check_many's one compiled call for the batch gives, row by row, exactly what check gives
-    (verdict, witness, clearance, maneuvers evaluated), at any model period, and the reference's
-    verdicts."""
+    (verdict, witness, clearance, maneuvers evaluated) - warm-started from the previous row's witness
+    (the default) or cold (``warm=False``) -, at any model period, and the reference's verdicts. The
+    batch repeats and perturbs its states, so that warm starts change witnesses and counts."""
     fam = S.BrakingManeuvers(data.draw(st.integers(1, 12)), data.draw(st.integers(0, 5)))
-    states = np.array([data.draw(sst.states(robot, world)) for _ in range(data.draw(st.integers(1, 8)))])
+    base = [data.draw(sst.states(robot, world)) for _ in range(data.draw(st.integers(1, 8)))]
+    states = np.array([b + data.draw(st.sampled_from([0.0, 1e-2, 0.3])) * np.array([1.0, -1.0, 0.0, 0.0])
+                       for b in base for _ in range(data.draw(st.integers(1, 3)))])
     at = data.draw(st.integers(0, 3))
-    batch = S.ICSChecker(robot, fam).check_many(states, world, at_period=at)
+    warm = data.draw(st.booleans())
+    batch = S.ICSChecker(robot, fam).check_many(states, world, at_period=at, warm=warm)
     one = S.ICSChecker(robot, fam)
     ref = ReferenceChecker(robot, fam)
     assert len(batch) == len(states)
+    hint = None
     for s, v in zip(states, batch):
-        w = one.check(s, world, at_period=at)
+        w = one.check(s, world, hint, at_period=at)
         assert (v.is_ics, v.witness, v.clearance, v.evaluated) == (w.is_ics, w.witness, w.clearance, w.evaluated)
+        assert v == w and hash(v) == hash(w) and repr(v) == repr(w) and type(v) is S.Verdict
+        hint = w.witness if warm else None
         if at == 0:
             assert v.is_ics == ref.check(s, world).is_ics
 
@@ -159,7 +166,7 @@ def test_a_batch_on_threads_equals_one_call(robot, world, notion, at, threads, d
     gives exactly what one call on the calling thread gives - verdict, witness, clearance, count -
     and each row what check gives; a batch of repeated and near-identical states too (the probe
     memory's hints then come from other slices)."""
-    from safety.checker import PARALLEL_MIN
+    from safety.checker import PARALLEL_MIN, WARM_BLOCK
     base = np.array([data.draw(sst.states(robot, world)) for _ in range(data.draw(st.integers(4, 12)))])
     C = PARALLEL_MIN + data.draw(st.integers(0, 300))
     states = base[np.arange(C) % len(base)] + data.draw(st.sampled_from([0.0, 1e-3])) * np.sin(np.arange(C))[:, None]
@@ -171,8 +178,12 @@ def test_a_batch_on_threads_equals_one_call(robot, world, notion, at, threads, d
         many = [t(v) for v in chk.check_many(states, world, at_period=at, threads=threads)]
         assert many == one
     single = S.ICSChecker(robot, notion=notion)
-    for c in range(0, C, 37):
-        assert t(single.check(states[c], world, at_period=at)) == one[c]
+    for c in range(0, C, 37):       # warm-started from the row before, except at a block's first row
+        hint = None if c % WARM_BLOCK == 0 or one[c - 1][0] else one[c - 1][1]
+        assert t(single.check(states[c], world, hint, at_period=at)) == one[c]
+    cold = [t(v) for v in chk.check_many(states, world, at_period=at, threads=threads, warm=False)]
+    for c in range(0, C, 41):
+        assert t(single.check(states[c], world, at_period=at)) == cold[c]
 
 
 @settings(max_examples=200)
