@@ -1096,7 +1096,8 @@ def check_batch(states, Gs, a, dt, vmax, rad, m, margin, units, order, B, g0, t0
     row). With ``block > 0``, row c is warm-started: its order puts the previous row's certified
     maneuver first (the rest in ``order``'s order), as :meth:`safety.ICSChecker.check` with that hint
     does, except at the first row of each block of ``block`` rows counted from ``first`` (the batch
-    row of ``states[0]``) and after a row with no certified maneuver, which start from ``order``. It
+    row of ``states[0]``) and after a row with no certified maneuver (or a grid too short), which
+    start from ``order``. It
     releases the GIL, so :meth:`safety.ICSChecker.check_many` runs slices of a batch (starting at
     block boundaries) on several threads at once (each with its own ``mem``: the results do not
     depend on it)."""

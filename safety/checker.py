@@ -333,8 +333,10 @@ class ICSChecker:
         The compiled engine (point mass) gives row ``c`` exactly what ``check(states[c], world,
         hint)`` gives, with ``hint`` the previous row's witness when ``warm`` (a log's consecutive
         states are neighbours: their witnesses mostly agree) - none for a row in ICS_E before it, for
-        the first row of each block of :data:`WARM_BLOCK` rows (so threads can start there) and
-        without ``warm``, whose rows are each checked as ``check(states[c], world)``."""
+        the first row of each block of :data:`WARM_BLOCK` rows (so threads can start there), for
+        the row after one whose grid turned out too short (re-checked alone with its own hint; the
+        period bound makes this unreachable in practice) and without ``warm``, whose rows are each
+        checked as ``check(states[c], world)``."""
         from .maneuvers import integrate
         if isinstance(states, (list, tuple)) and len(states) == 0:
             return []
@@ -407,11 +409,12 @@ class ICSChecker:
 
     def _check_batch_compiled(self, states: np.ndarray, world: WorldModel, at: int,
                               threads: int = 1, warm: bool = True) -> list[Verdict] | None:
-        """:meth:`_check_compiled` (no hint) for every row of ``states`` in one compiled call
-        (:func:`safety._kernel.check_batch`; with ``threads > 1`` and a large batch, slices of it on
-        that many threads, each with its own copy of the probe memory - a hint only, so the results
-        are those of one call): the same verdicts; None when the world cannot be packed. A row whose
-        grid turned out too short is checked alone."""
+        """:meth:`_check_compiled` for every row of ``states`` in one compiled call - with the
+        previous row's witness as the hint when ``warm`` (:meth:`check_many`'s rule), with none
+        otherwise - (:func:`safety._kernel.check_batch`; with ``threads > 1`` and a large batch,
+        slices of it starting at block boundaries on that many threads, each with its own copy of
+        the probe memory - a hint only, so the results are those of one call): None when the world
+        cannot be packed. A row whose grid turned out too short is checked alone, with its hint."""
         if states.shape[0] == 0:
             return []
         fam, robot = self.maneuvers, self.robot

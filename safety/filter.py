@@ -315,7 +315,9 @@ class SafetyFilter:
             d = np.hypot(diff[..., 0], diff[..., 1])
             n = diff / np.maximum(d, 1e-12)[..., None]
             # d + n^T J (u - u0) >= need   <=>   -(n^T J) u <= d - need - n^T J u0
-            g = np.einsum("ngi,gij->ngj", n, J)
+            g = np.empty_like(n)       # n^T J per sample, written out (einsum's products and sums, faster)
+            g[..., 0] = n[..., 0] * J[:, 0, 0] + n[..., 1] * J[:, 1, 0]
+            g[..., 1] = n[..., 0] * J[:, 0, 1] + n[..., 1] * J[:, 1, 1]
             rows.append(-g.reshape(-1, 2))
             rhs.append((d - need[:, None] - g @ u0).ravel())
             slack.append((d - need[:, None]).ravel())

@@ -141,15 +141,18 @@ def test_the_compiled_batch_equals_one_check_per_state(robot, world, data):
     fam = S.BrakingManeuvers(data.draw(st.integers(1, 12)), data.draw(st.integers(0, 5)))
     base = [data.draw(sst.states(robot, world)) for _ in range(data.draw(st.integers(1, 8)))]
     states = np.array([b + data.draw(st.sampled_from([0.0, 1e-2, 0.3])) * np.array([1.0, -1.0, 0.0, 0.0])
-                       for b in base for _ in range(data.draw(st.integers(1, 3)))])
+                       for b in base for _ in range(data.draw(st.integers(1, 4)))])
     at = data.draw(st.integers(0, 3))
     warm = data.draw(st.booleans())
     batch = S.ICSChecker(robot, fam).check_many(states, world, at_period=at, warm=warm)
     one = S.ICSChecker(robot, fam)
     ref = ReferenceChecker(robot, fam)
     assert len(batch) == len(states)
+    from safety.checker import WARM_BLOCK
     hint = None
-    for s, v in zip(states, batch):
+    for c, (s, v) in enumerate(zip(states, batch)):
+        if c % WARM_BLOCK == 0:
+            hint = None                 # each block of WARM_BLOCK rows starts cold
         w = one.check(s, world, hint, at_period=at)
         assert (v.is_ics, v.witness, v.clearance, v.evaluated) == (w.is_ics, w.witness, w.clearance, w.evaluated)
         assert v == w and hash(v) == hash(w) and repr(v) == repr(w) and type(v) is S.Verdict

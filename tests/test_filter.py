@@ -67,8 +67,10 @@ def test_the_filter_decides_alike_on_either_engine(robot, data):
         got.append(res)
     fast, slow = got
     near_margin = any(r.certificate is not None and r.certificate.clearance < 1e-3 for r in got)
-    if not near_margin and fast.certificate is not None and slow.certificate is not None:
-        assert np.array_equal(fast.control, slow.control) and fast.modified == slow.modified
+    if not near_margin:
+        assert (fast.certificate is None) == (slow.certificate is None)
+        if fast.certificate is not None:
+            assert np.array_equal(fast.control, slow.control) and fast.modified == slow.modified
 
 
 def test_filtered_adversarial_controller_never_collides():
