@@ -1002,7 +1002,7 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
         ux_sw = a * units[j, 0]
         uy_sw = a * units[j, 1]
         if bad[j] < 0:
-            _fill_prefix(state, pre, bad, j, a * units[j, 0], a * units[j, 1], dt, vmax, kmax)
+            _fill_prefix(state, pre, bad, j, ux_sw, uy_sw, dt, vmax, kmax)
         if k > 0 and k >= bad[j]:
             continue                  # not in E(s): a swerve period ends above v_max
         mid = j * K1 + k
@@ -1097,10 +1097,9 @@ def check_batch(states, Gs, a, dt, vmax, rad, m, margin, units, order, B, g0, t0
     maneuver first (the rest in ``order``'s order), as :meth:`safety.ICSChecker.check` with that hint
     does, except at the first row of each block of ``block`` rows counted from ``first`` (the batch
     row of ``states[0]``) and after a row with no certified maneuver (or a grid too short), which
-    start from ``order``. It
-    releases the GIL, so :meth:`safety.ICSChecker.check_many` runs slices of a batch (starting at
-    block boundaries) on several threads at once (each with its own ``mem``: the results do not
-    depend on it)."""
+    start from ``order``. It releases the GIL, so :meth:`safety.ICSChecker.check_many` runs slices
+    of a batch (starting at block boundaries) on several threads at once (each with its own ``mem``:
+    the results do not depend on it)."""
     Gw = 0
     for c in range(states.shape[0]):
         Gw = max(Gw, min(Gs[c], B.shape[1] - g0))

@@ -1187,11 +1187,12 @@ def _cores() -> int:
 
 def _run_sliced(run, C: int, threads: int, mem: np.ndarray, align: int = 1) -> None:
     """``run(lo, hi, mem)`` over ``0 .. C`` in contiguous slices: on the calling thread with ``mem``
-    itself when ``threads == 1`` or the batch is short, else on ``threads`` threads taking slices
-    in turn (the calling thread with ``mem``, the others each with a copy of it): each slice ``1 / (2 threads)`` of the rows left (a
-    run's states cost unevenly, so the last slices are short: no thread waits long for another),
-    none shorter than ``C / 64`` or ``align``, every one starting at a multiple of ``align``. The first exception of any thread is raised
-    here, after all have stopped."""
+    itself when ``threads == 1`` or the batch is short, else on ``threads`` threads taking slices in
+    turn (the calling thread with ``mem``, the others each with a copy of it). Each slice is
+    ``1 / (2 threads)`` of the rows left (a run's states cost unevenly, so the last slices are
+    short: no thread waits long for another), none shorter than ``C / 64`` or ``align``, and every
+    one starts at a multiple of ``align``. The first exception of any thread is raised here, after
+    all have stopped."""
     threads = min(threads, C // (PARALLEL_MIN // 2)) if C >= PARALLEL_MIN else 1
     if threads <= 1:
         run(0, C, mem)
