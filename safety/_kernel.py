@@ -89,6 +89,102 @@ def interp1(x, xp, fp):
     return _interp_at(x, xp, fp, _int(0), xp.shape[0], _int(-1))[0]   # plain ints: one compiled _interp_at
 
 
+@njit(cache=True, fastmath=False, inline="always")
+def _put(out, o, src, s, n):
+    """Copy ``src[s : s + n]`` to ``out[o : o + n]`` and return ``o + n`` (unsigned indices: no
+    negative-index fix-up, so the copy is one vectorised loop)."""
+    for q in range(np.uint64(n)):
+        out[np.uint64(o) + q] = src[np.uint64(s) + q]
+    return o + n
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _put_int(out, o, n):
+    """Write the decimal digits of ``n >= 0`` (ASCII) at ``out[o]``; return the next offset."""
+    d = 1
+    x = n // 10
+    while x > 0:
+        d += 1
+        x //= 10
+    x = n
+    for q in range(d):
+        out[o + d - 1 - q] = 48 + x % 10
+        x //= 10
+    return o + d
+
+
+@njit(cache=True, fastmath=False)
+def canonical_motion(kind, first, count, xp, fx, fy, par, radii, lits, at):
+    """The canonical bytes (``safety.world._raw_bytes``, the digest's form) of every obstacle of a
+    model's motion arrays (``safety.world._motion``; predictions without growth), one after the
+    other: the same bytes as the generic encoder, written in one pass. ``radii`` each obstacle's
+    radius; ``lits`` the format's literal pieces, piece ``i`` is ``lits[at[i]:at[i + 1]]``
+    (``safety.world._LITERALS``); numbers are this machine's float64 bytes (little-endian: the
+    caller checks). A linear prediction is ``par = (0, px, py, vx, vy)``, a sampled one knots
+    ``xp`` (its times), values ``(fx, fy)`` (its samples) and tail velocity ``par[3:5]``, a periodic
+    one its closed path's vertices less the last (the first again), phase ``par[0]``, speed ``par[1]``."""
+    N = kind.shape[0]
+    K = fx.shape[0]
+    pos = np.empty(2 * K)              # the values as (x, y) rows, the samples' own layout
+    for q in range(K):
+        pos[2 * q] = fx[q]
+        pos[2 * q + 1] = fy[q]
+    pb = pos.view(np.uint8)
+    xb = xp.view(np.uint8)
+    out = np.empty(N * 160 + 24 * K + lits.shape[0], np.uint8)
+    one = np.empty(1)
+    ob = one.view(np.uint8)
+    o = 0
+    for i in range(N):
+        k = kind[i]
+        if k == 0:      # {kind:slinear;position:a(2,) p radius:f r velocity:a(2,) v }
+            o = _put(out, o, lits, at[0], at[1] - at[0])
+            for c in range(2):
+                one[0] = par[i, 1 + c]
+                o = _put(out, o, ob, 0, 8)
+            o = _put(out, o, lits, at[1], at[2] - at[1])
+            one[0] = radii[i]
+            o = _put(out, o, ob, 0, 8)
+            o = _put(out, o, lits, at[2], at[3] - at[2])
+            for c in range(2):
+                one[0] = par[i, 3 + c]
+                o = _put(out, o, ob, 0, 8)
+        elif k == 1:    # {kind:ssampled;positions:a(n, 2) .. radius:f r tail_velocity:a(2,) v times:a(n,) .. }
+            n = count[i]
+            o = _put(out, o, lits, at[4], at[5] - at[4])
+            o = _put_int(out, o, n)
+            o = _put(out, o, lits, at[5], at[6] - at[5])
+            o = _put(out, o, pb, 16 * first[i], 16 * n)
+            o = _put(out, o, lits, at[1], at[2] - at[1])
+            one[0] = radii[i]
+            o = _put(out, o, ob, 0, 8)
+            o = _put(out, o, lits, at[6], at[7] - at[6])
+            for c in range(2):
+                one[0] = par[i, 3 + c]
+                o = _put(out, o, ob, 0, 8)
+            o = _put(out, o, lits, at[7], at[8] - at[7])
+            o = _put_int(out, o, n)
+            o = _put(out, o, lits, at[8], at[9] - at[8])
+            o = _put(out, o, xb, 8 * first[i], 8 * n)
+        else:           # {kind:speriodic;phase:f ph radius:f r speed:f sp vertices:a(n, 2) .. }
+            n = count[i] - 1
+            o = _put(out, o, lits, at[9], at[10] - at[9])
+            one[0] = par[i, 0]
+            o = _put(out, o, ob, 0, 8)
+            o = _put(out, o, lits, at[1], at[2] - at[1])
+            one[0] = radii[i]
+            o = _put(out, o, ob, 0, 8)
+            o = _put(out, o, lits, at[10], at[11] - at[10])
+            one[0] = par[i, 1]
+            o = _put(out, o, ob, 0, 8)
+            o = _put(out, o, lits, at[11], at[12] - at[11])
+            o = _put_int(out, o, n)
+            o = _put(out, o, lits, at[5], at[6] - at[5])
+            o = _put(out, o, pb, 16 * first[i], 16 * n)
+        o = _put(out, o, lits, at[3], at[4] - at[3])
+    return out[:o]
+
+
 @njit(cache=True, fastmath=False)
 def grid_positions(t, kind, first, count, xp, fx, fy, par):
     """Obstacle centres (N, G, 2) at times ``t`` (G,) for the built-in predictions, with exactly
@@ -100,10 +196,46 @@ def grid_positions(t, kind, first, count, xp, fx, fy, par):
     N = kind.shape[0]
     G = t.shape[0]
     out = np.empty((N, G, 2))
+    rising = True                  # t nondecreasing (NaN counts as not): a sweep finds each interval
+    for g in range(1, G):
+        if not t[g] >= t[g - 1]:
+            rising = False
+            break
     for i in range(N):
         a = first[i]
         b = a + count[i]
         j = -1
+        if kind[i] == 1 and rising:   # _interp_at's branches and formula, the interval found by the sweep
+            tf = par[i, 0]             # and each interval's two slopes computed once (the same values)
+            j = a
+            js = -1
+            sx = sy = 0.0
+            for g in range(G):
+                tt = t[g]
+                if tt > tf:
+                    d = tt - tf
+                    out[i, g, 0] = par[i, 1] + d * par[i, 3]
+                    out[i, g, 1] = par[i, 2] + d * par[i, 4]
+                elif tt < xp[a]:
+                    out[i, g, 0] = fx[a]
+                    out[i, g, 1] = fy[a]
+                elif not tt < xp[b - 1]:
+                    out[i, g, 0] = fx[b - 1]
+                    out[i, g, 1] = fy[b - 1]
+                else:
+                    while not tt < xp[j + 1]:   # xp[j] <= tt: j only passes knots at or before tt
+                        j += 1
+                    if xp[j] == tt:
+                        out[i, g, 0] = fx[j]
+                        out[i, g, 1] = fy[j]
+                    else:
+                        if js != j:
+                            sx = (fx[j + 1] - fx[j]) / (xp[j + 1] - xp[j])
+                            sy = (fy[j + 1] - fy[j]) / (xp[j + 1] - xp[j])
+                            js = j
+                        out[i, g, 0] = sx * (tt - xp[j]) + fx[j]
+                        out[i, g, 1] = sy * (tt - xp[j]) + fy[j]
+            continue
         for g in range(G):
             tt = t[g]
             if kind[i] == 0:
@@ -1419,6 +1551,52 @@ def cert_path(s, u, ux0, uy0, k, a, dt, vcap, m, has_ws, ws, rad):
     if has_ws:
         walls = min(lo_x - rad - ws[0], lo_y - rad - ws[1], ws[2] - hi_x - rad, ws[3] - hi_y - rad)
     return s1, end, pos, lspeed, walls, resting
+
+
+@njit(cache=True, fastmath=False)
+def filter_paths(s, us, ok, ux0, uy0, k, a, dt, vcap, m, eps):
+    """The safety filter's linearisation (``safety.filter.SafetyFilter._constraints``) with exactly
+    its numpy arithmetic: for each control ``us[r]`` (u0, u0 + eps e_x, u0 + eps e_y), the next
+    state ``zoh_step(s, us[r])`` (``us[0]``'s where ``ok[r]`` is False: outside the bound), the
+    witness from it (:func:`integrate_one`: ``(ux0, uy0)`` for ``k`` periods, then the brake), the
+    samples ``p + v tau + (c / 2) tau^2`` at ``tau = (i dt) / m`` of every period (the first from
+    ``s`` with ``us[r]``), then the stop. Returns ``P0`` (G, 2), the first path's samples, and ``J``
+    (G, 2, 2), ``J[g, :, c] = (path_{c+1}[g] - P0[g]) / eps``, G the shortest path's length."""
+    R = us.shape[0]
+    paths = []
+    G = -1
+    for r in range(R):
+        q = r if ok[r] else 0
+        nx, ny, nvx, nvy = period_end(s[0], s[1], s[2], s[3], us[q, 0], us[q, 1], dt, False)
+        cap = k + int(math.ceil((math.hypot(nvx, nvy) + a * dt * k) / (a * dt))) + 2   # as integrate's
+        starts, controls, n, adm = integrate_one(nx, ny, nvx, nvy, ux0, uy0, k, a, dt, vcap, cap)
+        L = (n + 1) * m + 1
+        path = np.empty((L, 2))
+        for p in range(n + 1):
+            if p == 0:
+                sx, sy, svx, svy = s[0], s[1], s[2], s[3]
+                hx = 0.5 * us[r, 0]
+                hy = 0.5 * us[r, 1]
+            else:
+                sx, sy, svx, svy = starts[p - 1, 0], starts[p - 1, 1], starts[p - 1, 2], starts[p - 1, 3]
+                hx = 0.5 * controls[p - 1, 0]
+                hy = 0.5 * controls[p - 1, 1]
+            for i in range(m):
+                tau = (i * dt) / m
+                path[p * m + i, 0] = sx + svx * tau + hx * (tau * tau)
+                path[p * m + i, 1] = sy + svy * tau + hy * (tau * tau)
+        path[L - 1, 0] = starts[n, 0]
+        path[L - 1, 1] = starts[n, 1]
+        paths.append(path)
+        G = L if G < 0 else min(G, L)
+    P0 = paths[0][:G].copy()
+    J = np.empty((G, 2, 2))
+    for c in range(2):
+        pc = paths[1 + c]
+        for g in range(G):
+            J[g, 0, c] = (pc[g, 0] - P0[g, 0]) / eps
+            J[g, 1, c] = (pc[g, 1] - P0[g, 1]) / eps
+    return P0, J
 
 
 @njit(cache=True, fastmath=False)

@@ -294,6 +294,15 @@ def certify(checker: ICSChecker, state: ArrayLike, control: ArrayLike, world: Wo
     robot = checker.robot
     s = robot.state(state)
     u = robot.control(control)
+    _certifiable(world)
+    if hint is not None:
+        hint = checker.maneuvers.validate(hint)
+    return _certify(checker, s, u, world, hint)
+
+
+def _certifiable(world: object) -> None:
+    """Raise :class:`InvalidInputError` unless ``world`` is a :class:`WorldModel` of the built-in
+    prediction kinds (what :func:`certify` can certify)."""
     if not isinstance(world, WorldModel):
         raise InvalidInputError("world", world, "a WorldModel")
     for i, o in enumerate(world.obstacles):
@@ -301,8 +310,13 @@ def certify(checker: ICSChecker, state: ArrayLike, control: ArrayLike, world: Wo
             raise InvalidInputError(f"world.obstacles[{i}]", type(o).__name__, "a LinearPrediction, SampledPrediction "
                                     "or PeriodicPrediction: a certificate is checked independently from the raw data "
                                     "of these kinds only (a user-defined prediction can be checked, not certified)")
-    if hint is not None:
-        hint = checker.maneuvers.validate(hint)
+
+
+def _certify(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np.float64], world: WorldModel,
+             hint: tuple[int, int] | None) -> Certificate | Refusal:
+    """:func:`certify` for arguments it has validated (``s`` and ``u`` the robot's validated arrays,
+    ``world`` :func:`_certifiable`, ``hint`` None or in the family): the safety filter's calls."""
+    robot = checker.robot
     checker._in_range(s)
     if checker.body:
         return _certify_body(checker, s, u, world, hint)
@@ -366,21 +380,15 @@ def build_certificate(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np
     """Assemble the certificate of ``u`` then ``witness`` (all numbers computed afresh, no culling):
     compiled (:func:`safety._kernel.cert_path`, :func:`safety._kernel.cert_bounds`, the same
     arithmetic bit for bit) when the checker is, else in numpy (:func:`_build_certificate_numpy`)."""
-    cw = checker._compiled_world(world, 1) if checker.compiled else None
-    if cw is None:
+    got = _compiled_path(checker, s, u, witness, world)
+    if got is None:
         return _build_certificate_numpy(checker, s, u, witness, world)
-    from ._kernel import cert_bounds, cert_path, rest_distances
-    robot, fam, m = checker.robot, checker.maneuvers, checker.substeps
+    from ._kernel import cert_bounds, rest_distances
+    robot, m = checker.robot, checker.substeps
     dt = robot.dt
     h = dt / m
-    j, k = fam.validate(witness)
-    ux0, uy0 = (robot.a_max * fam._units[j]).tolist()  # type: ignore[attr-defined]
-    vcap = -1.0 if robot.v_max is None else robot.v_max * (1.0 + 1e-9)
-    has_ws, wsa = cw[5], cw[6]
-    s1, end, pos, lspeed, walls, resting = cert_path(s, u, ux0, uy0, k, robot.a_max, dt, vcap, m, has_ws, wsa,
-                                                     robot.radius)
+    s1, end, pos, lspeed, walls, resting, frame = got
     P = (pos.shape[0] - 1) // m
-    frame = checker._frame(world, P)          # obstacle positions on this very grid (cached per model)
     times = frame.times
     N = len(world.obstacles)
     first = min(m, len(times) - 1) if not resting else 0
@@ -395,6 +403,36 @@ def build_certificate(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np
         dist, rest, w = np.zeros((0, len(times))), np.zeros(0), np.empty((0, len(times) - 1))
     clearance = min(clearance, walls)
     return _finish(checker, s, u, s1, witness, world, times, lspeed, w, dist, end, rest, walls, clearance, pos)
+
+
+def _compiled_path(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np.float64], witness: tuple[int, int],
+                   world: WorldModel) -> tuple | None:
+    """The compiled builder's path of ``u`` then ``witness`` (:func:`safety._kernel.cert_path`:
+    ``s1, end, pos, lspeed, walls, resting``) and the model's frame on its grid, or None when the
+    checker is not compiled or the engine cannot take ``world`` (the numpy builder's case)."""
+    cw = checker._compiled_world(world, 1) if checker.compiled else None
+    if cw is None:
+        return None
+    from ._kernel import cert_path
+    robot, fam, m = checker.robot, checker.maneuvers, checker.substeps
+    j, k = fam.validate(witness)
+    ux0, uy0 = (robot.a_max * fam._units[j]).tolist()  # type: ignore[attr-defined]
+    vcap = -1.0 if robot.v_max is None else robot.v_max * (1.0 + 1e-9)
+    got = cert_path(s, u, ux0, uy0, k, robot.a_max, robot.dt, vcap, m, cw[5], cw[6], robot.radius)
+    P = (got[2].shape[0] - 1) // m
+    return got + (checker._frame(world, P),)    # obstacle positions on this very grid (cached per model)
+
+
+def _path_bounds(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np.float64], witness: tuple[int, int],
+                world: WorldModel) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The ``times`` and ``robot_speed_bounds`` that the point mass's certificate of ``u`` then
+    ``witness`` would hold (the same values), without building it where the builder is compiled
+    (the safety filter's projection reads only these)."""
+    got = _compiled_path(checker, s, u, witness, world)
+    if got is None:
+        c = _build_certificate_numpy(checker, s, u, witness, world)
+        return c.times, c.robot_speed_bounds
+    return got[6].times, got[3]
 
 
 def _finish(checker: ICSChecker, s, u, s1, witness, world, times, lspeed, w, dist, end, rest, walls, clearance,

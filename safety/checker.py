@@ -528,7 +528,10 @@ class ICSChecker:
         if not rows:                         # the motion was cached already: the scalars alone
             _motion(world, rows)
         assert len(rows) == len(world.obstacles)   # the built-in kinds, each with its scalars
-        P = max(periods, 32)                 # as _frame makes a fresh grid
+        # as _frame makes a fresh grid: two periods to spare, so that what a check prepares also serves
+        # the admissibility tests that follow (their next states, one period on and up to a_max dt
+        # faster, need at most two more) instead of growing the grid at once
+        P = max(periods + 2, 32)
         # ignore: mypy cannot match ``*motion`` followed by more arguments (as in _check_compiled)
         t, pos, w, rho, rad, g, Rr, pk, trace, w1 = _kernel.prepare_world(  # type: ignore[call-arg]
             P, dt, m, *motion, np.array(rows, dtype=float), 1 * dt, self.robot.radius, self.notion == "passive")
@@ -1014,7 +1017,8 @@ class ICSChecker:
         key = ("grid", dt, m)
         cached = world._cache.get(key)
         if cached is None or cached[0] < periods + at:
-            P = max(periods + at, 2 * cached[0] if cached else 32)
+            # a fresh grid: two periods to spare (the tests of next states that follow a check), at least 32
+            P = max(periods + at, 2 * cached[0]) if cached else max(periods + at + 2, 32)
             h = dt / m
             t = np.append((np.arange(P)[:, None] * dt + np.arange(m)[None, :] * h).ravel(), P * dt)
             obs = world.obstacles

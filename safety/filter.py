@@ -16,15 +16,16 @@ closest admissible control it finds, with its certificate:
 
    .. math::  \\min_u |u - u_{nom}|^2 \\ \\text{s.t.}\\ |u| \\le a_{max},\\ A u \\le b ,
 
-   where ``A u <= b`` are the clearance constraints of the pool control's
-   certified path ("u for one period, then its witness maneuver"), linearised
+   where ``A u <= b`` are the clearance constraints of the best admissible
+   control's path ("u for one period, then its witness maneuver"), linearised
    in ``u`` around it (sample positions and rest point, by finite differences)
    and tightened by the Lipschitz loss ``L h / 2`` and a buffer. ``|u| <= a_max``
    is a second-order cone; the 2-variable SOCP goes to Clarabel directly. The
    certifier decides: the projection is kept only if it is admissible, else the
    segment back to the best control is bisected for the admissible point
-   nearest the nominal (points are tested without building certificates; the
-   chosen one is certified by :func:`safety.certify`).
+   nearest the nominal. Controls are tested without building certificates
+   (the same tests as :func:`safety.certify`); only the one returned is
+   certified - the nearest that certifies, back to the guarantee's control.
 4. **In ICS_E** (nothing admissible): a documented best effort - the kernel
    control (for a unicycle or car: or pool control) whose first predicted collision comes latest - with ``certificate =
    None`` and a reason saying so. A certificate returned is always one that
@@ -50,10 +51,10 @@ from numpy.typing import ArrayLike
 
 from . import _validate as V
 from . import limits as LIM
-from .certify import Certificate, Refusal, certify
+from .certify import Certificate, Refusal, _certifiable, _certify, _path_bounds, certify
 from .checker import ICSChecker
 from .errors import InvalidInputError
-from .maneuvers import integrate
+from ._kernel import filter_paths
 from .robot import zoh_step
 from .model import HeadingModel
 from .world import WorldModel
@@ -167,9 +168,8 @@ class SafetyFilter:
         robot, checker = self.robot, self.checker
         s = robot.state(state)
         u_nom = robot.control(u_nominal, "u_nominal")
-        if not isinstance(world, WorldModel):
-            raise InvalidInputError("world", world, "a WorldModel")
-        first = certify(checker, s, u_nom, world)
+        _certifiable(world)
+        first = _certify(checker, s, u_nom, world, None)   # validated here (certify's tests)
         if first.ok:
             return FilterResult(u_nom.copy(), first, False, "nominal control is admissible")
         refusal: Refusal = first
@@ -190,25 +190,31 @@ class SafetyFilter:
         if here.is_ics:
             return self._best_effort(s, world, refusal)
         u_ref = self._first_control(s, here.witness)  # type: ignore[arg-type]
-        best = certify(checker, s, u_ref, world, hint=checker.maneuvers.tail(here.witness))  # type: ignore[arg-type]
-        if not best.ok:  # pragma: no cover - T6 says this cannot happen (rounding aside)
+        w_ref = self._admissible(s, u_ref, world, checker.maneuvers.tail(here.witness))  # type: ignore[arg-type]
+        if w_ref is None:  # pragma: no cover - T6 says this cannot happen (rounding aside)
             return self._best_effort(s, world, refusal)
+        # admissible controls (with their witnesses), each nearer the target than the one before;
+        # only the one returned gets a certificate (and the projection's base, for a heading model)
+        chain = [(u_ref, w_ref)]
         # 2. pool controls nearer the nominal than the best so far, nearest first (bounded budget)
-        found = self._nearest_in_pool(s, target, world, self._dist(best.control, target))
+        found = self._nearest_in_pool(s, target, world, self._dist(u_ref, target))
         if found is not None:
-            c = certify(checker, s, found[0], world, hint=found[1])
-            if c.ok:
-                best = c
-        # 3. the projection towards the nominal, linearised around the best certified control;
-        # candidate points are tested (admissibility only), the chosen one certified at the end
-        if self._dist(best.control, target) > 1e-9:
-            better = self._project(s, target, best.control, best, world)
+            chain.append(found)
+        # 3. the projection towards the nominal, linearised around the best admissible control;
+        # candidate points are tested (admissibility only)
+        u0, w0 = chain[-1]
+        if self._dist(u0, target) > 1e-9:
+            better = self._project(s, target, u0, w0, world)
             if better is not None:
-                c = certify(checker, s, better[0], world, hint=better[1])
-                if c.ok:
-                    best = c
-        return FilterResult(best.control.copy(), best, True, f"nominal refused ({refusal.reason}); "
-                            f"nearest certified control", refusal)
+                chain.append(better)
+        # the nearest that certifies: each passed certify's tests but its certificate's own bound,
+        # which fails only in rounding corner cases (certify); the guarantee's control then stands
+        for u, w in reversed(chain):
+            c = _certify(checker, s, u, world, w)
+            if c.ok:
+                return FilterResult(c.control.copy(), c, True, f"nominal refused ({refusal.reason}); "
+                                    f"nearest certified control", refusal)
+        return self._best_effort(s, world, refusal)  # pragma: no cover - T6, as above
 
     def _dist(self, a: np.ndarray, b: np.ndarray) -> float:
         """Distance between controls in the control set's scale (module docstring)."""
@@ -271,31 +277,30 @@ class SafetyFilter:
                     return pool[i].copy(), v.witness
         return None
 
-    def _constraints(self, s: np.ndarray, u0: np.ndarray, cert: Certificate, world: WorldModel):
-        """Linearised clearance rows ``A u <= b`` of the path "u, then cert.witness" around ``u0``."""
+    def _constraints(self, s: np.ndarray, u0: np.ndarray, w0: tuple[int, int], world: WorldModel):
+        """Linearised clearance rows ``A u <= b`` of the path "u, then w0" around ``u0`` (the sample
+        times and the robot's speed bound those of that path's certificate)."""
         robot, checker = self.robot, self.checker
         fam = checker.maneuvers
-        j, k = cert.witness
+        j, k = w0
         eps = 1e-4
         if self.box:
-            return self._box_constraints(s, u0, cert, world)
+            cert = certify(checker, s, u0, world, hint=w0)
+            if not cert.ok:     # rounding corner cases only (certify): no rows, the tests still decide
+                return np.zeros((0, 2)), np.zeros(0)
+            return self._box_constraints(s, u0, cert, world)  # type: ignore[arg-type]
+        c_times, c_speeds = _path_bounds(checker, s, u0, w0, world)
         us = np.array([u0, u0 + [eps, 0.0], u0 + [0.0, eps]])
-        paths = []
-        for u in us:
-            s1 = robot.step(s, u) if robot.control_ok(u) else robot.step(s, u0)
-            plan = integrate(robot, s1, robot.a_max * fam._units[[j]], np.array([k]))  # type: ignore[attr-defined]
-            m, dt = checker.substeps, robot.dt
-            tau = np.arange(m) * dt / m
-            starts = np.vstack([s[None], plan.starts[:-1, 0]])
-            ctrls = np.vstack([u[None], plan.controls[:, 0]])
-            P = starts[:, None, :2] + starts[:, None, 2:] * tau[None, :, None] + 0.5 * ctrls[:, None, :] * (tau ** 2)[None, :, None]
-            paths.append(np.vstack([P.reshape(-1, 2), plan.starts[-1, 0, :2][None]]))
-        G = min(len(p) for p in paths)
-        P0 = paths[0][:G]
-        J = np.stack([(paths[1][:G] - P0) / eps, (paths[2][:G] - P0) / eps], axis=2)      # (G, 2, 2)
-        times = cert.times[:G]
+        ok = np.array([robot.control_ok(u) for u in us])
+        # each control's path "u for a period (u0's next state if u is outside the bound), then the
+        # witness", sampled at (i dt) / m in every period, then the stop; the finite differences (compiled)
+        ux0, uy0 = (robot.a_max * fam._units[j]).tolist()  # type: ignore[attr-defined]
+        vcap = -1.0 if robot.v_max is None else robot.v_max * (1.0 + 1e-9)
+        P0, J = filter_paths(s, us, ok, ux0, uy0, k, robot.a_max, robot.dt, vcap, checker.substeps, eps)
+        G = P0.shape[0]
+        times = c_times[:G]
         h = robot.dt / checker.substeps
-        Lmax = float(np.max(cert.robot_speed_bounds)) if len(cert.robot_speed_bounds) else 0.0
+        Lmax = float(np.max(c_speeds)) if len(c_speeds) else 0.0
         B = world.centres(times)
         obs = world.obstacles
         need = (robot.radius + np.array([o.radius for o in obs], float) + checker.margin
@@ -375,11 +380,11 @@ class SafetyFilter:
         keep = np.argsort(sl)[: self.max_constraints]          # the tightest rows
         return A[keep], bb[keep]
 
-    def _project(self, s, target, u0, cert, world):
-        """The admissible control nearest ``target`` found from ``u0``, with its witness: the QP's
-        solution if admissible, else the best admissible point of bisections from ``u0`` towards it
-        and towards ``target``; None if none is nearer than ``u0``."""
-        A, b = self._constraints(s, u0, cert, world)
+    def _project(self, s, target, u0, w0, world):
+        """The admissible control nearest ``target`` found from ``u0`` (admissible, witness ``w0``),
+        with its witness: the QP's solution if admissible, else the best admissible point of
+        bisections from ``u0`` towards it and towards ``target``; None if none is nearer than ``u0``."""
+        A, b = self._constraints(s, u0, w0, world)
         ends = []
         try:
             cand = self._solve(target, A, b)
@@ -394,7 +399,7 @@ class SafetyFilter:
         ends.append(np.asarray(target, float))
         best, d_best = None, self._dist(u0, target)
         for end in ends:
-            wit = self._admissible(s, end, world, cert.witness)
+            wit = self._admissible(s, end, world, w0)
             if wit is not None:
                 d = self._dist(end, target)
                 if d < d_best:
@@ -404,7 +409,7 @@ class SafetyFilter:
             for _ in range(self.bisections):
                 mid = 0.5 * (lo + hi)
                 x = u0 + mid * (end - u0)
-                wit = self._admissible(s, x, world, cert.witness)
+                wit = self._admissible(s, x, world, w0)
                 if wit is not None:
                     lo = mid
                     d = self._dist(x, target)

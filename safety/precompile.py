@@ -20,9 +20,10 @@ clears the tree's cache first: docs/choices.md, "numba's cache and edited kernel
 :func:`run` only exercises the public calls on small worlds, one for each compiled path (each
 prediction kind, growth and caps, polygons and workspaces, both notions, the point mass, the
 unicycle and the car, single checks, batches, scans with and without scores, certificates, the
-safety filter with an admissible nominal control); the result of every call is discarded. It
-needs numpy and numba only, so it runs in a bare build environment; the filter's correction
-(Clarabel) runs no kernel that these calls leave uncompiled (tests/test_precompile.py).
+safety filter with an admissible nominal control, a correction's linearised rows); the result of
+every call is discarded. It needs numpy and numba only, so it runs in a bare build environment;
+the filter's correction (Clarabel) runs no kernel that these calls leave uncompiled
+(tests/test_precompile.py).
 """
 
 from __future__ import annotations
@@ -98,7 +99,9 @@ def run(verbose: bool = False) -> float:
                     certify(checker, xs[0], [0.0, 0.0], world_t)
                 if isinstance(robot, PointMass):
                     checker.kernel(xs[0])
-                    SafetyFilter(checker).filter(xs[0], [0.0, 0.0], world)     # admissible: no solver
+                    filt = SafetyFilter(checker)
+                    filt.filter(xs[0], [0.0, 0.0], world)     # admissible: no solver
+                    filt._constraints(xs[0], np.zeros(2), (0, 0), world)   # a correction's rows (no solver)
         if verbose:
             print(f"{type(robot).__name__}: {time.perf_counter() - t0:.1f} s", flush=True)
     return time.perf_counter() - t0

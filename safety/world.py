@@ -18,6 +18,7 @@ import hashlib
 import json
 import math
 import struct
+import sys
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from collections.abc import Iterable
@@ -775,12 +776,16 @@ class WorldModel:
         :func:`_canonical` over ``{"obstacles": [...], "workspace": ...}``; the built-in kinds are
         written directly (the same bytes, ``tests/test_certificates.py`` checks it)."""
         if not self._digest:
-            parts: list[bytes] = [b"{obstacles:"]
+            parts: list = [b"{obstacles:"]    # bytes, and the compiled pass's uint8 array (joined as a buffer)
             obs = self.obstacles
             if obs:
                 parts.append(b"[" + str(len(obs)).encode())
-                for o in obs:
-                    _raw_bytes(o, parts)
+                body = _motion_bytes(self)
+                if body is not None:
+                    parts.append(body)
+                else:
+                    for o in obs:
+                        _raw_bytes(o, parts)
                 parts.append(b"]")
             else:
                 _canonical([], parts)
@@ -788,7 +793,12 @@ class WorldModel:
                 parts.append(b"statics:")
                 _canonical([{"kind": "polygon", "vertices": p.vertices} for p in self.statics], parts)
             parts.append(b"workspace:")
-            _canonical(None if self.workspace is None else self.workspace.to_dict(), parts)
+            ws = self.workspace
+            if ws is None:
+                parts.append(b"n;")
+            else:                     # _canonical(ws.to_dict()): keys xmax, xmin, ymax, ymin
+                parts.append(b"{xmax:f" + struct.pack("<d", ws.xmax) + b"xmin:f" + struct.pack("<d", ws.xmin)
+                             + b"ymax:f" + struct.pack("<d", ws.ymax) + b"ymin:f" + struct.pack("<d", ws.ymin) + b"}")
             parts.append(b"}")
             self._digest.append(hashlib.sha256(b"".join(parts)).hexdigest())
         return self._digest[0]
@@ -907,6 +917,35 @@ def _arr(x) -> bytes:
 
 def _flt(x) -> bytes:
     return b"f" + struct.pack("<d", float(x))
+
+
+#: The literal pieces of the built-in kinds' canonical bytes, in :func:`safety._kernel.canonical_motion`'s
+#: order (piece ``i`` is ``_LITERALS[_LITERAL_AT[i]:_LITERAL_AT[i + 1]]``); :func:`_raw_bytes` writes the same.
+_PIECES = (b"{kind:slinear;position:a(2,)", b"radius:f", b"velocity:a(2,)", b"}", b"{kind:ssampled;positions:a(",
+           b", 2)", b"tail_velocity:a(2,)", b"times:a(", b",)", b"{kind:speriodic;phase:f", b"speed:f", b"vertices:a(")
+_LITERALS = np.frombuffer(b"".join(_PIECES), np.uint8).copy()
+_LITERAL_AT = np.cumsum([0] + [len(p) for p in _PIECES]).astype(np.int64)
+
+
+def _motion_bytes(world: "WorldModel") -> "np.ndarray | None":
+    """Every obstacle's :func:`_raw_bytes`, one after the other, written in one compiled pass from
+    the model's motion arrays (:func:`_motion`, cached in the model as the engine caches it), or
+    None - the caller then writes each prediction - when some prediction is not of an exact
+    built-in kind, has growth keys, or this machine's floats are not little-endian."""
+    obs = world.obstacles
+    for o in obs:
+        if o.growth != 0.0 or o.max_radius is not None:
+            return None
+    if sys.byteorder != "little":    # pragma: no cover - every platform numba supports today
+        return None
+    c = world._cache
+    if "motion" not in c:
+        c["motion"] = _motion(world)
+    motion = c["motion"]
+    if motion is None:
+        return None
+    from ._kernel import canonical_motion
+    return canonical_motion(*motion, np.array([o.radius for o in obs], float), _LITERALS, _LITERAL_AT)  # type: ignore[call-arg]
 
 
 def _raw_bytes(o: "Prediction", out: list) -> None:

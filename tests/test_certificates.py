@@ -144,6 +144,47 @@ def test_the_digest_is_the_canonical_form_written_fast(world):
     assert again.digest() == world.digest()
 
 
+@given(sst.worlds(max_obstacles=6))
+def test_the_compiled_digest_bytes_are_each_predictions_canonical_form(world):
+    """Without growth keys, a model of the built-in kinds has its digest's bytes written in one
+    compiled pass from its motion arrays; they must be exactly the generic encoder's, obstacle by
+    obstacle (with growth keys the pass is not taken)."""
+    from safety.world import _canonical, _motion_bytes, _raw
+    fast = _motion_bytes(world)
+    plain = all(o.growth == 0.0 and o.max_radius is None for o in world.obstacles)
+    assert (fast is not None) == plain
+    if fast is not None:
+        want: list = []
+        for o in world.obstacles:
+            _canonical(_raw(o), want)
+        assert fast.tobytes() == b"".join(want)
+
+
+def test_the_digest_binds_every_number_and_shape():
+    """One ulp of one sample, a sign of zero, one more sample, another kind with the same numbers or
+    the same obstacles in another order: each gives another digest (the compiled bytes included)."""
+    t = np.arange(12) * 0.1
+    xy = np.stack([np.linspace(0.0, 3.0, 12), np.zeros(12)], axis=1)
+    base = [S.SampledPrediction(t, xy, 0.5), S.LinearPrediction([1.0, 2.0], [0.0, 0.5], 0.4),
+            S.PeriodicPrediction([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0]], speed=1.0, radius=0.3)]
+    ref = S.WorldModel(base).digest()
+    assert ref == S.WorldModel(base)._digest_generic()
+    bumped = xy.copy()
+    bumped[7, 0] = np.nextafter(bumped[7, 0], np.inf)
+    signed = xy.copy()
+    signed[0, 1] = -0.0
+    longer = (np.arange(13) * 0.1, np.vstack([xy, [[3.5, 0.0]]]))
+    others = [[S.SampledPrediction(t, bumped, 0.5)] + base[1:], [S.SampledPrediction(t, signed, 0.5)] + base[1:],
+              [S.SampledPrediction(*longer, 0.5)] + base[1:], base[::-1],
+              [base[0], S.LinearPrediction([1.0, 2.0], [0.0, 0.5], np.nextafter(0.4, 1.0)), base[2]],
+              [base[0], base[1], S.PeriodicPrediction([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0]], 1.0, 0.3, phase=1e-9)]]
+    digests = {S.WorldModel(o).digest() for o in others}
+    assert ref not in digests and len(digests) == len(others)
+    for o in others:
+        w = S.WorldModel(o)
+        assert w.digest() == w._digest_generic()
+
+
 def _fields_identical(a, b):
     """The field of ``a`` and ``b`` (certificates) that differs, bit for bit, or None."""
     for f in dataclasses.fields(a):

@@ -171,3 +171,50 @@ def test_the_projection_solves_the_stated_program(rows, target):
     assert np.hypot(*got) <= ROBOT.a_max + 1e-6 and np.all(A @ got <= b + 1e-6)
     f = lambda x: float(np.sum((x - np.array(target)) ** 2))
     assert abs(f(got) - f(u.value)) <= 1e-5 * (1 + f(u.value))
+
+
+def _paths_numpy(robot, checker, s, u0, witness, eps=1e-4):
+    """The projection's linearisation written in numpy, step by step (robot.step, integrate, the
+    samples at (i dt) / m): what the compiled filter_paths must give bit for bit."""
+    from safety.maneuvers import integrate
+    j, k = witness
+    us = np.array([u0, u0 + [eps, 0.0], u0 + [0.0, eps]])
+    paths = []
+    for u in us:
+        s1 = robot.step(s, u) if robot.control_ok(u) else robot.step(s, u0)
+        plan = integrate(robot, s1, robot.a_max * checker.maneuvers._units[[j]], np.array([k]))
+        m, dt = checker.substeps, robot.dt
+        tau = np.arange(m) * dt / m
+        starts = np.vstack([s[None], plan.starts[:-1, 0]])
+        ctrls = np.vstack([u[None], plan.controls[:, 0]])
+        P = starts[:, None, :2] + starts[:, None, 2:] * tau[None, :, None] + 0.5 * ctrls[:, None, :] * (tau ** 2)[None, :, None]
+        paths.append(np.vstack([P.reshape(-1, 2), plan.starts[-1, 0, :2][None]]))
+    G = min(len(p) for p in paths)
+    P0 = paths[0][:G]
+    return P0, np.stack([(paths[1][:G] - P0) / eps, (paths[2][:G] - P0) / eps], axis=2)
+
+
+@given(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0), st.floats(-3.0, 3.0), st.floats(0.0, 2 * np.pi),
+       st.floats(0.0, 1.0), st.integers(0, 7), st.integers(0, 4), st.sampled_from([3, 4, 7]))
+def test_the_projections_compiled_paths_are_the_numpy_steps_bit_for_bit(vx, vy, px, angle, frac, j, k, m):
+    """``SafetyFilter._constraints``' paths (u0 and its two finite-difference controls, each for one
+    period then the witness, sampled, then the stop) come from one compiled call; they must be the
+    numpy steps' values exactly - also where a difference control leaves the bound (``|u0|`` at
+    ``a_max``: that row's next state is u0's) and at rest."""
+    from safety._kernel import filter_paths
+    robot = S.PointMass(0.5, 3.0, 0.1, 5.0)
+    checker = S.ICSChecker(robot, S.BrakingManeuvers(8, 4), substeps=m)
+    fam = checker.maneuvers
+    witness = (j, k) if k >= 1 else (0, 0)
+    s = np.array([px, 1.0, vx, vy]) if frac > 0.1 else np.array([px, 1.0, 0.0, 0.0])
+    u0 = robot.a_max * frac * np.array([np.cos(angle), np.sin(angle)])
+    if frac == 1.0:
+        u0 = robot.a_max * np.array([1.0, 0.0])          # on the bound: u0 + eps e_x is outside it
+    want_P0, want_J = _paths_numpy(robot, checker, s, u0, witness)
+    jj, kk = fam.validate(witness)
+    us = np.array([u0, u0 + [1e-4, 0.0], u0 + [0.0, 1e-4]])
+    ok = np.array([robot.control_ok(u) for u in us])
+    ux0, uy0 = (robot.a_max * fam._units[jj]).tolist()
+    P0, J = filter_paths(s, us, ok, ux0, uy0, kk, robot.a_max, robot.dt, robot.v_max * (1.0 + 1e-9),
+                         checker.substeps, 1e-4)
+    assert P0.tobytes() == want_P0.tobytes() and J.tobytes() == want_J.tobytes()

@@ -66,10 +66,28 @@ def test_shifted_prediction_is_the_same_motion(pred, dt, ts):
 def test_compiled_centres_are_each_predictions_own_positions_bit_for_bit(world, ts):
     """``WorldModel.centres`` evaluates the built-in kinds in compiled code (the fast engine's grid);
     it must give exactly what each prediction's ``positions`` gives."""
-    t = np.sort(np.array(ts))
-    want = np.stack([o.positions(t) for o in world.obstacles]) if world.obstacles else np.zeros((0, len(t), 2))
-    assert np.array_equal(world.centres(t), want)
+    for t in (np.sort(np.array(ts)), np.array(ts)):   # rising times (swept) and any order (searched)
+        want = np.stack([o.positions(t) for o in world.obstacles]) if world.obstacles else np.zeros((0, len(t), 2))
+        assert world.centres(t).tobytes() == want.tobytes()
     assert world._cache["motion"] is not None         # the compiled path was taken
+
+
+@given(st.integers(1, 60), st.integers(1, 8), st.floats(0.05, 0.5), st.integers(0, 2**32 - 1))
+def test_compiled_centres_on_a_grid_through_the_knots_bit_for_bit(n, m, dt, seed):
+    """The engine's grid ``p dt + i h`` (``h = dt / m``) lands on sampled knots at multiples of
+    ``dt`` (a benchmark's predictions), past ``t_F`` and on repeated times: the compiled sweep gives
+    exactly each prediction's ``positions`` there too."""
+    rng = np.random.default_rng(seed)
+    knots = np.arange(n) * dt
+    obs = [S.SampledPrediction(knots, np.cumsum(rng.normal(0.0, 0.1, (n, 2)), axis=0), 0.5,
+                               tail_velocity=rng.normal(0.0, 1.0, 2)) for _ in range(3)]
+    w = S.WorldModel(obs + [S.LinearPrediction([1.0, -2.0], [0.5, 0.25], 0.4)])
+    P = n + 3
+    h = dt / m
+    t = np.append((np.arange(P)[:, None] * dt + np.arange(m)[None, :] * h).ravel(), P * dt)
+    t = np.concatenate([t[:5], t[:5], t[5:]])           # repeated times: still rising
+    want = np.stack([o.positions(t) for o in w.obstacles])
+    assert w.centres(t).tobytes() == want.tobytes()
 
 
 def test_a_subclassed_prediction_is_evaluated_by_its_own_method():
