@@ -1102,6 +1102,9 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
     nd = units.shape[0]
     pre = np.empty((nd, kmax + 1, 4))
     bad = np.full(nd, -1)
+    # e(j, k) with k >= dead[j] fails: an earlier maneuver of direction j failed in a swerve period
+    # p < dead[j] that every e(j, k > p) shares (T8 "Shared swerve periods"; not with ``latest``)
+    dead = np.full(nd, kmax + 1)
     culled = False
     best_t = -np.inf
     rest_first = False
@@ -1137,6 +1140,8 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
             _fill_prefix(state, pre, bad, j, ux_sw, uy_sw, dt, vmax, kmax)
         if k > 0 and k >= bad[j]:
             continue                  # not in E(s): a swerve period ends above v_max
+        if k >= dead[j]:
+            continue                  # fails: the same swerve period as one that failed
         mid = j * K1 + k
         if mid >= mem.shape[0]:
             mid = 0                # (a family larger than the memory: share a slot - still sound)
@@ -1148,6 +1153,8 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
             if (not latest or pq * dt + (gq + 2 - pq * m) * h <= best_t) and _probe(
                     pre[j, p_at, 0], pre[j, p_at, 1], pre[j, p_at, 2], pre[j, p_at, 3], k, ux_sw, uy_sw, a, dt, m,
                     margin, B, g0, G, w, R, rho, oq, gq, p_at):
+                if not latest and pq < k:        # the failing interval lies in a swerve period <= pq
+                    dead[j] = min(dead[j], pq + 1)
                 continue      # fails (with latest: first failure no later than that interval <= best_t)
         # A remembered rest failure (``mem[id] = (-2, i)``: from the previous state checked - a
         # neighbouring one in a scan - this maneuver failed only at rest, against obstacle i) is probed
@@ -1190,6 +1197,8 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
                     return oi, clr, oi + 1, np.inf if latest else -np.inf
                 else:
                     rest_first = False
+                    if not latest and period < k:   # failed in swerve period ``period``
+                        dead[j] = min(dead[j], period + 1)
                 continue
         info[0] = -1
         use_act = act if culled else act0
@@ -1213,6 +1222,8 @@ def check_kernel(state, a, dt, vmax, rad, m, margin, units, order, B, g0, G, t0,
             rest_first = True
             mem[mid, 0] = -2
             mem[mid, 1] = hot_rest[0]
+        elif not latest and period < k:     # failed in swerve period ``period``
+            dead[j] = min(dead[j], period + 1)
         if latest and fail_t > best_t:
             best_t = fail_t
     return -1, -np.inf, order.shape[0], best_t if latest else -np.inf
