@@ -140,7 +140,7 @@ def check_body_certificate(cert: object, world: WorldModel, robot: Any, *, notio
         _reject(f"the certificate has {n_times} sample times for {N} obstacles, {edges} polygon edges and {D} disks: "
                 f"at most {G_max} samples and {LIM.MAX_CHECK_WORK} disk-obstacle- and disk-edge-samples are checked")
     # 8. the world
-    if not (digest == world.digest()):
+    if not (digest == world._digest_generic()):   # the definition, from the raw predictions: no engine code
         _reject("world model digest differs: the certificate was made for another world model")
     # 2. the transition
     ref = HeadingReference(rb, TurningBrakes(turns, cruise_steps), m, margin, notion)

@@ -248,7 +248,7 @@ def check_certificate(cert: object, world: WorldModel, robot: PointMass | None =
                 f"edges: at most {G_max} samples and {LIM.MAX_CHECK_WORK} obstacle- and edge-samples and knots "
                 "are checked")
     # 8. the world
-    if not (digest == world.digest()):
+    if not (digest == world._digest_generic()):   # the definition, from the raw predictions: no engine code
         _reject("world model digest differs: the certificate was made for another world model")
     # 2. parameters and the transition
     if not (abs(s[0]) <= LIM.MAX_COORDINATE and abs(s[1]) <= LIM.MAX_COORDINATE

@@ -426,13 +426,16 @@ def _compiled_path(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np.fl
 def _path_bounds(checker: ICSChecker, s: NDArray[np.float64], u: NDArray[np.float64], witness: tuple[int, int],
                 world: WorldModel) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The ``times`` and ``robot_speed_bounds`` that the point mass's certificate of ``u`` then
-    ``witness`` would hold (the same values), without building it where the builder is compiled
-    (the safety filter's projection reads only these)."""
+    ``witness`` would hold (the same values, read-only), without building it where the builder is
+    compiled (the safety filter's projection reads only these)."""
     got = _compiled_path(checker, s, u, witness, world)
     if got is None:
         c = _build_certificate_numpy(checker, s, u, witness, world)
         return c.times, c.robot_speed_bounds
-    return got[6].times, got[3]
+    times = got[6].times.view()           # the model's cached grid: read-only here
+    times.setflags(write=False)
+    got[3].setflags(write=False)
+    return times, got[3]
 
 
 def _finish(checker: ICSChecker, s, u, s1, witness, world, times, lspeed, w, dist, end, rest, walls, clearance,

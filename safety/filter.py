@@ -83,7 +83,7 @@ class SafetyFilter:
     ``rings`` x ``directions``: the polar grid of the pool; ``max_constraints``:
     rows of the linearised program (the nearest samples are kept); ``buffer`` [m]:
     extra clearance asked of the linearisation; ``bisections``: steps of the
-    segment search when the projection itself is not certified; ``budget``: at most this many
+    segment search when the projection itself is not admissible; ``budget``: at most this many
     pool controls are checked per call (None: no limit).
     Raises :class:`InvalidInputError` for a checker that is not an :class:`ICSChecker` or a
     parameter out of range.

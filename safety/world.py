@@ -696,7 +696,9 @@ class WorldModel:
         object.__setattr__(self, "statics", statics)
         object.__setattr__(self, "workspace", workspace)
         object.__setattr__(self, "_digest", [])
-        object.__setattr__(self, "_cache", {})  # the fast engine's per-model data (never semantic)
+        # the fast engine's per-model data, derived from the predictions (never semantic: the
+        # certificate checker reads none of it, so a corrupted entry can only get a claim refused)
+        object.__setattr__(self, "_cache", {})
 
     def centres(self, times: ArrayLike) -> NDArray[np.float64]:
         """Every obstacle's centre [m] at ``times`` [s] (shape (G,), each >= 0): shape (N, G, 2). No
@@ -804,7 +806,9 @@ class WorldModel:
         return self._digest[0]
 
     def _digest_generic(self) -> str:
-        """:meth:`digest` by the generic encoder alone (the definition; for tests)."""
+        """:meth:`digest` by the generic encoder alone, from the raw predictions, never cached (the
+        definition: what the independent certificate checker, ``proofs``, compares - it runs none of
+        the engine's code - and what the tests hold :meth:`digest` to)."""
         parts: list[bytes] = []
         d: dict = {"obstacles": [_raw(o) for o in self.obstacles],
                    "workspace": None if self.workspace is None else self.workspace.to_dict()}

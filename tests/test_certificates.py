@@ -144,7 +144,7 @@ def test_the_digest_is_the_canonical_form_written_fast(world):
     assert again.digest() == world.digest()
 
 
-@given(sst.worlds(max_obstacles=6))
+@given(st.one_of(sst.worlds(max_obstacles=6), sst.worlds(max_obstacles=6, growth=(0.0, 1.0), uncapped=True)))
 def test_the_compiled_digest_bytes_are_each_predictions_canonical_form(world):
     """Without growth keys, a model of the built-in kinds has its digest's bytes written in one
     compiled pass from its motion arrays; they must be exactly the generic encoder's, obstacle by
@@ -177,7 +177,8 @@ def test_the_digest_binds_every_number_and_shape():
     others = [[S.SampledPrediction(t, bumped, 0.5)] + base[1:], [S.SampledPrediction(t, signed, 0.5)] + base[1:],
               [S.SampledPrediction(*longer, 0.5)] + base[1:], base[::-1],
               [base[0], S.LinearPrediction([1.0, 2.0], [0.0, 0.5], np.nextafter(0.4, 1.0)), base[2]],
-              [base[0], base[1], S.PeriodicPrediction([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0]], 1.0, 0.3, phase=1e-9)]]
+              [base[0], base[1], S.PeriodicPrediction([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0]], 1.0, 0.3, phase=1e-9)],
+              [base[0], S.SampledPrediction([0.0], [[1.0, 2.0]], 0.4, tail_velocity=[0.0, 0.5]), base[2]]]
     digests = {S.WorldModel(o).digest() for o in others}
     assert ref not in digests and len(digests) == len(others)
     for o in others:

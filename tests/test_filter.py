@@ -218,3 +218,52 @@ def test_the_projections_compiled_paths_are_the_numpy_steps_bit_for_bit(vx, vy, 
     P0, J = filter_paths(s, us, ok, ux0, uy0, kk, robot.a_max, robot.dt, robot.v_max * (1.0 + 1e-9),
                          checker.substeps, 1e-4)
     assert P0.tobytes() == want_P0.tobytes() and J.tobytes() == want_J.tobytes()
+
+
+@settings(max_examples=60, deadline=None)
+@given(sst.robots(v_max=(1.0, 6.0), allow_no_cap=False), st.booleans(), st.data())
+def test_the_projections_path_bounds_are_its_certificates(robot, compiled, data):
+    """``certify._path_bounds`` gives the sample times and the robot's speed bounds that the
+    certificate of the same control and witness holds, bit for bit, on either engine, read-only."""
+    from safety.certify import _path_bounds
+    world = data.draw(sst.worlds(max_obstacles=4, max_speed=robot.v_max))
+    checker = S.ICSChecker(robot, S.BrakingManeuvers(8, 4), compiled=compiled)
+    s = data.draw(sst.states(robot, world))
+    u = data.draw(sst.controls(robot))
+    c = S.certify(checker, s, u, world)
+    if not c.ok:
+        return
+    times, speeds = _path_bounds(checker, c.state, c.control, c.witness, world)
+    assert times.tobytes() == c.times.tobytes() and speeds.tobytes() == c.robot_speed_bounds.tobytes()
+    assert not times.flags.writeable and not speeds.flags.writeable
+
+
+def test_a_correction_whose_certificate_fails_falls_back_to_the_one_before(monkeypatch):
+    """Only the returned control is certified: when the nearest admissible control's certificate
+    is refused (certify's rounding corner case, forced here), the filter returns the certificate of
+    the admissible control found before it, which the checker accepts, and never a refused one."""
+    import safety.filter as F
+    robot = S.PointMass(0.5, 3.0, 0.1, 5.0)
+    checker = S.ICSChecker(robot, S.BrakingManeuvers(8, 4))
+    world = S.WorldModel([S.LinearPrediction([3.0, 0.3], [0.0, 0.0], 0.8),      # standing disks
+                          S.LinearPrediction([3.0, -2.5], [0.0, 0.0], 0.5)])
+    s = np.array([0.0, 0.0, 3.0, 0.0])
+    u = np.array([3.0, 0.0])                      # straight at the first disk: corrected
+    free = S.SafetyFilter(checker).filter(s, u, world)
+    assert free.modified and free.certificate is not None
+    real = F._certify
+    calls = []
+
+    def refuse_the_first_of_the_chain(chk, st_, ctl, wld, hint):
+        calls.append(ctl.copy())
+        if len(calls) == 2:                       # call 1: the nominal; call 2: the chain's nearest
+            return S.Refusal("transition_collides", "forced by the test", 0.0)
+        return real(chk, st_, ctl, wld, hint)
+    monkeypatch.setattr(F, "_certify", refuse_the_first_of_the_chain)
+    res = S.SafetyFilter(checker).filter(s, u, world)
+    assert len(calls) >= 3 and np.array_equal(calls[1], free.control)
+    assert res.certificate is not None and not np.array_equal(res.control, free.control)
+    assert np.array_equal(res.certificate.control, res.control)
+    check_certificate(res.certificate, world, robot=robot)
+    d = lambda x: float(np.hypot(*(x - u)))
+    assert d(res.control) >= d(free.control)      # the one before is no nearer the nominal

@@ -85,7 +85,8 @@ def test_compiled_centres_on_a_grid_through_the_knots_bit_for_bit(n, m, dt, seed
     P = n + 3
     h = dt / m
     t = np.append((np.arange(P)[:, None] * dt + np.arange(m)[None, :] * h).ravel(), P * dt)
-    t = np.concatenate([t[:5], t[:5], t[5:]])           # repeated times: still rising
+    t = np.sort(np.concatenate([t, t[::3]]))            # repeated times: still rising
+    assert np.all(np.diff(t) >= 0.0) and np.any(np.diff(t) == 0.0)
     want = np.stack([o.positions(t) for o in w.obstacles])
     assert w.centres(t).tobytes() == want.tobytes()
 
