@@ -113,16 +113,30 @@ def _put_int(out, o, n):
     return o + d
 
 
+@njit(cache=True, fastmath=False, inline="always")
+def _put_lit(out, o, lits, at, i):
+    """Copy the format's literal piece ``i`` (``lits[at[i]:at[i + 1]]``) to ``out[o]``; return the next offset."""
+    return _put(out, o, lits, at[i], at[i + 1] - at[i])
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _put_f8(out, o, one, ob, x):
+    """Copy the 8 bytes of the float ``x`` (through ``one``, a 1-float scratch viewed as ``ob``) to ``out[o]``."""
+    one[0] = x
+    return _put(out, o, ob, 0, 8)
+
+
 @njit(cache=True, fastmath=False)
 def canonical_motion(kind, first, count, xp, fx, fy, par, radii, lits, at):
     """The canonical bytes (``safety.world._raw_bytes``, the digest's form) of every obstacle of a
     model's motion arrays (``safety.world._motion``; predictions without growth), one after the
     other: the same bytes as the generic encoder, written in one pass. ``radii`` each obstacle's
     radius; ``lits`` the format's literal pieces, piece ``i`` is ``lits[at[i]:at[i + 1]]``
-    (``safety.world._LITERALS``); numbers are this machine's float64 bytes (little-endian: the
+    (``safety.world._PIECES``); numbers are this machine's float64 bytes (little-endian: the
     caller checks). A linear prediction is ``par = (0, px, py, vx, vy)``, a sampled one knots
     ``xp`` (its times), values ``(fx, fy)`` (its samples) and tail velocity ``par[3:5]``, a periodic
-    one its closed path's vertices less the last (the first again), phase ``par[0]``, speed ``par[1]``."""
+    one its closed path's vertices less the last (the first again), phase ``par[0]``, speed ``par[1]``.
+    The buffer holds any model: at most 160 bytes per obstacle besides its 24 per knot."""
     N = kind.shape[0]
     K = fx.shape[0]
     pos = np.empty(2 * K)              # the values as (x, y) rows, the samples' own layout
@@ -138,50 +152,42 @@ def canonical_motion(kind, first, count, xp, fx, fy, par, radii, lits, at):
     for i in range(N):
         k = kind[i]
         if k == 0:      # {kind:slinear;position:a(2,) p radius:f r velocity:a(2,) v }
-            o = _put(out, o, lits, at[0], at[1] - at[0])
-            for c in range(2):
-                one[0] = par[i, 1 + c]
-                o = _put(out, o, ob, 0, 8)
-            o = _put(out, o, lits, at[1], at[2] - at[1])
-            one[0] = radii[i]
-            o = _put(out, o, ob, 0, 8)
-            o = _put(out, o, lits, at[2], at[3] - at[2])
-            for c in range(2):
-                one[0] = par[i, 3 + c]
-                o = _put(out, o, ob, 0, 8)
+            o = _put_lit(out, o, lits, at, 0)
+            o = _put_f8(out, o, one, ob, par[i, 1])
+            o = _put_f8(out, o, one, ob, par[i, 2])
+            o = _put_lit(out, o, lits, at, 1)
+            o = _put_f8(out, o, one, ob, radii[i])
+            o = _put_lit(out, o, lits, at, 2)
+            o = _put_f8(out, o, one, ob, par[i, 3])
+            o = _put_f8(out, o, one, ob, par[i, 4])
         elif k == 1:    # {kind:ssampled;positions:a(n, 2) .. radius:f r tail_velocity:a(2,) v times:a(n,) .. }
             n = count[i]
-            o = _put(out, o, lits, at[4], at[5] - at[4])
+            o = _put_lit(out, o, lits, at, 4)
             o = _put_int(out, o, n)
-            o = _put(out, o, lits, at[5], at[6] - at[5])
+            o = _put_lit(out, o, lits, at, 5)
             o = _put(out, o, pb, 16 * first[i], 16 * n)
-            o = _put(out, o, lits, at[1], at[2] - at[1])
-            one[0] = radii[i]
-            o = _put(out, o, ob, 0, 8)
-            o = _put(out, o, lits, at[6], at[7] - at[6])
-            for c in range(2):
-                one[0] = par[i, 3 + c]
-                o = _put(out, o, ob, 0, 8)
-            o = _put(out, o, lits, at[7], at[8] - at[7])
+            o = _put_lit(out, o, lits, at, 1)
+            o = _put_f8(out, o, one, ob, radii[i])
+            o = _put_lit(out, o, lits, at, 6)
+            o = _put_f8(out, o, one, ob, par[i, 3])
+            o = _put_f8(out, o, one, ob, par[i, 4])
+            o = _put_lit(out, o, lits, at, 7)
             o = _put_int(out, o, n)
-            o = _put(out, o, lits, at[8], at[9] - at[8])
+            o = _put_lit(out, o, lits, at, 8)
             o = _put(out, o, xb, 8 * first[i], 8 * n)
         else:           # {kind:speriodic;phase:f ph radius:f r speed:f sp vertices:a(n, 2) .. }
             n = count[i] - 1
-            o = _put(out, o, lits, at[9], at[10] - at[9])
-            one[0] = par[i, 0]
-            o = _put(out, o, ob, 0, 8)
-            o = _put(out, o, lits, at[1], at[2] - at[1])
-            one[0] = radii[i]
-            o = _put(out, o, ob, 0, 8)
-            o = _put(out, o, lits, at[10], at[11] - at[10])
-            one[0] = par[i, 1]
-            o = _put(out, o, ob, 0, 8)
-            o = _put(out, o, lits, at[11], at[12] - at[11])
+            o = _put_lit(out, o, lits, at, 9)
+            o = _put_f8(out, o, one, ob, par[i, 0])
+            o = _put_lit(out, o, lits, at, 1)
+            o = _put_f8(out, o, one, ob, radii[i])
+            o = _put_lit(out, o, lits, at, 10)
+            o = _put_f8(out, o, one, ob, par[i, 1])
+            o = _put_lit(out, o, lits, at, 11)
             o = _put_int(out, o, n)
-            o = _put(out, o, lits, at[5], at[6] - at[5])
+            o = _put_lit(out, o, lits, at, 5)
             o = _put(out, o, pb, 16 * first[i], 16 * n)
-        o = _put(out, o, lits, at[3], at[4] - at[3])
+        o = _put_lit(out, o, lits, at, 3)
     return out[:o]
 
 
