@@ -799,8 +799,8 @@ class WorldModel:
             if ws is None:
                 parts.append(b"n;")
             else:                     # _canonical(ws.to_dict()): keys xmax, xmin, ymax, ymin
-                parts.append(b"{xmax:f" + struct.pack("<d", ws.xmax) + b"xmin:f" + struct.pack("<d", ws.xmin)
-                             + b"ymax:f" + struct.pack("<d", ws.ymax) + b"ymin:f" + struct.pack("<d", ws.ymin) + b"}")
+                parts.append(b"{xmax:" + _flt(ws.xmax) + b"xmin:" + _flt(ws.xmin) + b"ymax:" + _flt(ws.ymax)
+                             + b"ymin:" + _flt(ws.ymin) + b"}")
             parts.append(b"}")
             self._digest.append(hashlib.sha256(b"".join(parts)).hexdigest())
         return self._digest[0]
