@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._kernel import COVER_SLACK, _rest_clearance, _rest_fails, norm
+from ._kernel import COVER_SLACK, _rest_clearance, _rest_fails, borrowed, norm
 from .static import sd_point
 
 #: model numbers of the compiled flows
@@ -407,6 +407,10 @@ def body_check(model, L, offs, rad, amax, dt, m, margin, state, js, turn_rates, 
     translations of the plane), so the family costs ``turns`` integrations, not one per maneuver.
     ``st``: the static polygons' index (:attr:`safety.static.StaticIndex.arrays`), bounded after the
     walls (:func:`_statics`)."""
+    (offs, state, js, turn_rates, ks, B, w, R, rho, Rr, ws, st, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo,
+     box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi) = borrowed((offs, state, js, turn_rates, ks, B, w, R,
+        rho, Rr, ws, st, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b,
+        ch_first, ch_lo, ch_hi))   # no reference counting on the caller's arrays (safety._kernel.borrowed)
     h = dt / m
     N = R.shape[0]
     has_st = st[0].shape[0] > 0
@@ -564,6 +568,10 @@ def body_first_admissible(model, L, offs, rad, amax, dt, vcap, m, margin, state,
     0; ``still[c]`` a larger exact value for a robot staying at rest) and whose next state passes
     :func:`body_check` at model time ``dt``. Returns (index or -1, index of the witness in the order,
     its clearance, the transition's clearance, next states checked)."""
+    (offs, state, controls, still, js, turn_rates, ks, B, w, w1, R, rho, Rr, ws, st, ray_t, ray_o, ray_v, ray_dir, seg_first,
+     seg_count, box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi) = borrowed((offs, state, controls,
+        still, js, turn_rates, ks, B, w, w1, R, rho, Rr, ws, st, ray_t, ray_o, ray_v, ray_dir, seg_first, seg_count,
+        box_lo, box_hi, seg_ta, seg_tb, seg_a, seg_b, ch_first, ch_lo, ch_hi))   # see safety._kernel.borrowed
     h = dt / m
     D = offs.shape[0]
     N = R.shape[0]

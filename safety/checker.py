@@ -27,6 +27,7 @@ with the reference on every input (``tests/test_differential.py``).
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Any, Sequence, cast
@@ -477,11 +478,19 @@ class ICSChecker:
         if got is not None and got[0] >= periods:       # the hot path: nothing to prepare
             return got[1]
         self._prepare_fresh(world, periods)
+        c = world._cache
+        grid = c.get(("grid", self.robot.dt, self.substeps))
+        kd = c.get("kernel")
+        if kd is not None and grid is not None and grid[0] >= periods:
+            # prepared (by _prepare_fresh, or before): the frame's w, R and R_rest from the cache
+            out = (grid[2], _speeds_from(world, at * self.robot.dt) if at else grid[3], self.robot.radius + grid[4],
+                   grid[5], self._rest_radii(world)) + kd
+            c[key] = (grid[0], out)
+            return out
         frame = self._frame(world, periods)
         pack = frame.pack
         if pack is None and world.obstacles:
             return None
-        kd = world._cache.get("kernel")
         if kd is None:
             N = len(world.obstacles)
             if N:
@@ -534,7 +543,8 @@ class ICSChecker:
         P = max(periods + 2, 32)
         # ignore: mypy cannot match ``*motion`` followed by more arguments (as in _check_compiled)
         t, pos, w, rho, rad, g, Rr, pk, trace, w1 = _kernel.prepare_world(  # type: ignore[call-arg]
-            P, dt, m, *motion, np.array(rows, dtype=float), 1 * dt, self.robot.radius, self.notion == "passive")
+            P, dt, m, *motion, np.fromiter(itertools.chain.from_iterable(rows), float, 6 * len(rows)).reshape(-1, 6),
+            1 * dt, self.robot.radius, self.notion == "passive")
         c.setdefault(("rest radii", self.robot.radius, self.notion), Rr)   # as _rest_radii
         c[("grid", dt, m)] = (P, t, pos, w, rad, rho)
         ray_t, ray_o, ray_v, _, _, _, _, _, ta, tb, a, b = trace[:12]

@@ -15,6 +15,7 @@ motion seen from ``t0 + dt``: this is what makes a model *time-consistent*).
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 import struct
@@ -831,6 +832,7 @@ def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
     counts: list[int] = []
     rows: list[tuple] = []         # each obstacle's five parameters, made one array below
     knots, vals = [], []
+    inf = math.inf
     for o in obs:
         t = type(o)
         if t is SampledPrediction:
@@ -843,6 +845,7 @@ def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
             vals.append(sm)
             counts.append(tm.shape[0])
             tail = math.hypot(tvx, tvy)
+            w = o._w  # type: ignore[attr-defined]     # its speed_bound
         elif t is LinearPrediction:
             p, v = o.position0, o.velocity  # type: ignore[attr-defined]
             px, py = p.tolist()
@@ -851,6 +854,7 @@ def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
             counts.append(0)
             rows.append((0.0, px, py, vx, vy))
             tail = 0.0
+            w = o.speed_bound
         elif t is PeriodicPrediction:
             kinds.append(2)
             rows.append((o.phase, o.speed, o.length, 0.0, 0.0))  # type: ignore[attr-defined]
@@ -858,15 +862,16 @@ def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
             vals.append(o._closed)  # type: ignore[attr-defined]
             counts.append(o._cum.shape[0])  # type: ignore[attr-defined]
             tail = 0.0
+            w = o.speed  # type: ignore[attr-defined]     # its speed_bound
         else:
             return None
-        if scalars is not None:
-            r, mr = o.radius, o.max_radius
-            scalars.append((o.speed_bound, r, float(o.growth), math.inf if mr is None else mr - r, tail,
-                            o.rest_radius))
+        if scalars is not None:      # rest_radius: the radius without growth, else the cap (inf: none)
+            r, mr, g = o.radius, o.max_radius, o.growth
+            scalars.append((w, r, float(g), inf if mr is None else mr - r, tail,
+                            r if g == 0.0 else (inf if mr is None else mr)))
     kind = np.array(kinds, np.int64)
     count = np.array(counts, np.int64)
-    par = np.array(rows, float).reshape(N, 5)
+    par = np.fromiter(itertools.chain.from_iterable(rows), float, 5 * N).reshape(N, 5)
     firsts, at = [], 0
     for n in counts:                 # each obstacle's first knot: the counts' running sum
         firsts.append(at)

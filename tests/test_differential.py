@@ -252,3 +252,57 @@ def test_latest_failure_times_agree_between_engines(robot, world, data):
     a = S.ICSChecker(robot, fam, compiled=True).latest_collision(s, controls, world)
     b = S.ICSChecker(robot, fam, compiled=False).latest_collision(s, controls, world)
     assert a == b
+
+
+def test_borrowed_arrays_leave_the_callers_references_and_data_alone():
+    """The compiled engine reads the model's arrays without reference counting
+    (``safety._kernel.borrowed``: null meminfo, docs/choices.md "Borrowed arrays"): the data, shape
+    and strides it sees are the caller's (an array, a read-only one, a nested tuple), and after
+    checks, batches on two threads, scans, certificates and body checks every array the model holds
+    has the reference count it had - a borrowed view that dropped a reference it never took, or
+    kept one, changes it - and the results do not change when the calls are repeated."""
+    import sys
+    from numba import njit
+    from safety._kernel import borrowed
+    from safety.checker import PARALLEL_MIN
+
+    @njit(cache=False)
+    def seen(a, t):
+        b, (c, k) = borrowed((a, t))
+        return b.sum() + c.sum() + k, b.shape[0], b.strides[0], c.strides[1]
+
+    a = np.arange(12.0)[::2]
+    c = np.arange(6.0).reshape(2, 3)
+    c.setflags(write=False)
+    before = (sys.getrefcount(a), sys.getrefcount(c))
+    for _ in range(50):
+        assert seen(a, (c, 7)) == (a.sum() + c.sum() + 7, 6, 16, 8)
+    assert (sys.getrefcount(a), sys.getrefcount(c)) == before
+
+    world = S.WorldModel([S.LinearPrediction((4.0, 0.5 * i - 2.0), (-1.0, 0.1 * i), 0.4) for i in range(6)]
+                         + [S.SampledPrediction([0.0, 1.0, 2.0], [[-3.0, 3.0], [-2.0, 2.0], [-2.0, 0.5]], 0.5,
+                                                [0.3, -0.2])], S.Workspace(-10, -10, 10, 10))
+    robot = S.PointMass(0.3, 2.0, 0.1, 1.5)
+    rng = np.random.default_rng(3)
+    states = np.column_stack([rng.uniform(-6, 6, (PARALLEL_MIN + 40, 2)), rng.uniform(-1, 1, (PARALLEL_MIN + 40, 2))])
+    checker = S.ICSChecker(robot)
+    bodies = [S.Unicycle(0.3, 2.0, 1.5, 0.1, 1.5), S.Bicycle(0.5, 2.5, 2.0, 0.5, 0.1, 3.0)]
+
+    def calls():
+        out = [checker.check(states[0], world), checker.check_many(states, world, threads=2),
+               checker.first_admissible(states[1], np.array([[0.0, 0.0], [1.0, 0.5], [-2.0, 0.0]]), world),
+               S.certify(checker, states[2], [0.5, 0.0], world).ok]
+        for body in bodies:
+            bc = S.ICSChecker(body)
+            s = np.array([*states[3, :2], 0.3, 0.8])
+            out += [bc.check(s, world), bc.first_admissible(s, np.array([[0.0, 0.0], [1.0, 0.2]]), world)]
+        return out
+
+    first = calls()
+    arrays = [x for v in world._cache.values() for x in (v if isinstance(v, tuple) else (v,))
+              for x in (x if isinstance(x, tuple) else (x,)) if isinstance(x, np.ndarray)]
+    assert len(arrays) > 20
+    counts = [sys.getrefcount(x) for x in arrays]
+    for _ in range(5):
+        assert calls() == first
+    assert [sys.getrefcount(x) for x in arrays] == counts
