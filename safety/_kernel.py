@@ -17,6 +17,7 @@ import math
 import numpy as np
 from numba import njit
 from numba.core import cgutils, types
+from numba.core.errors import TypingError
 from numba.extending import intrinsic
 
 from .static import sd_point
@@ -30,9 +31,17 @@ SPEED_RTOL = 1e-9
 CHUNK = 8
 
 
+def _plain(ty) -> bool:
+    """Whether numba type ``ty`` holds no references but its arrays' (arrays, numbers, booleans,
+    None, and tuples of these): what :func:`borrowed` may take."""
+    if isinstance(ty, types.BaseTuple):
+        return all(_plain(t) for t in ty.types)  # type: ignore[attr-defined]  # every tuple type has them
+    return isinstance(ty, (types.Array, types.Number, types.Boolean, types.NoneType))
+
+
 def _no_meminfo(context, builder, ty, value):
     """``value`` of numba type ``ty`` with every array's meminfo and parent pointers null (tuples
-    element by element, nested ones too; anything else as it is)."""
+    element by element, nested ones too; numbers, booleans and None as they are)."""
     if isinstance(ty, types.Array):
         ary = context.make_array(ty)(context, builder, value=value)
         ary.meminfo = cgutils.get_null_value(ary.meminfo.type)
@@ -51,16 +60,23 @@ def borrowed(typingctx, x):
 
     Why: every view the compiled engine takes of an array it was given (a row of the grid, a
     trace's segment, an argument passed on to a helper) adds and drops a reference to that array's
-    meminfo with atomic instructions, millions of times per batch; on two threads sharing the
-    model's arrays they also contend for one cache line. NRT skips reference counting for a null
-    meminfo, as numba's own parallel loops do with the arrays they receive. Measured: a run's
-    1200-state batch 16.2 -> 11.1 us per state on one thread, the same results bit for bit.
+    meminfo with atomic instructions, millions of times per batch. NRT skips reference counting for
+    a null meminfo, as numba's own parallel loops do with the arrays they receive. Measured: the
+    batch kernel on a run's 1200 states, one thread, 16.2 -> 11.1 us per state, the same results
+    bit for bit (docs/choices.md, "Borrowed arrays").
 
-    Sound only while the caller keeps the original arrays alive and nothing borrowed outlives the
-    call: it is used at the entry of :func:`check_kernel`, :func:`check_batch`,
+    Sound only while something else keeps the arrays alive and nothing borrowed outlives the call:
+    it is used at the entry of :func:`check_kernel`, :func:`check_batch`,
     :func:`first_admissible`, :func:`rest_distances` and the unicycle's and car's
-    (:func:`safety._bodies_kernel.body_check`, :func:`~safety._bodies_kernel.body_first_admissible`), whose arguments Python holds during the call
-    and which return numbers or arrays they allocate themselves (which keep their meminfo)."""
+    (:func:`safety._bodies_kernel.body_check`, :func:`~safety._bodies_kernel.body_first_admissible`).
+    Called from Python, numba's dispatcher holds each argument's own meminfo until the call
+    returns; called from one of these kernels, the caller's locals hold them. They return numbers,
+    or arrays they allocate themselves (which keep their meminfo). Anything but arrays, numbers,
+    booleans, None and tuples of them is refused when compiling (a list passed through unchanged
+    would be released once too often)."""
+    if not _plain(x):      # a list, string, dict, optional...: passed through it would be released once too often
+        raise TypingError(f"borrowed takes arrays, numbers, booleans, None and tuples of them, not {x}")
+
     def codegen(context, builder, sig, args):
         return _no_meminfo(context, builder, sig.args[0], args[0])
     return x(x), codegen

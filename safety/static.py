@@ -196,23 +196,24 @@ def sd_point(px, py, pad, st):
     """``min(sd(p), pad)`` at ``p = (px, py)``, ``sd`` the least signed distance to the polygons of the
     index ``st`` (:attr:`StaticIndex.arrays`: boxes ``lo``/``hi``, ``first``/``count`` into the edge
     arrays ``a -> b``, the grid's origin ``g0``, side ``cs``, ``nx`` x ``ny`` cells in CSR form
-    ``cell_start``/``cell_items``, and ``stamp``, scratch with the visit counter in its last slot).
+    ``cell_start``/``cell_items``, and ``cmin``, each polygon's first cell, column and row).
 
     Broad phase: with a finite ``pad`` only the polygons listed in the cells that meet the square
     ``p +- pad`` are looked at - every other polygon's box, hence the polygon, is farther than
-    ``pad``; with ``pad = inf`` all of them. Either way a polygon whose box does not hold ``p`` and is
+    ``pad``; with ``pad = inf`` all of them. A polygon listed in several of those cells is looked at
+    in the first of them in the scan's order (rows, then columns): the cell of column
+    ``max(its first column, the square's)`` and row ``max(its first row, the square's)``, where its
+    box's cells and the square's first meet. Nothing is written, so threads may share the index. Either way a polygon whose box does not hold ``p`` and is
     no nearer than the best value so far is skipped (outside its box, its signed distance is at least
     its box distance; inside, it may be negative - overlapping polygons - so it is evaluated), so
     every value below ``pad`` is exact."""
-    lo, hi, first, count, a, b, g0, cs, nx, ny, cell_start, cell_items, stamp = st
+    lo, hi, first, count, a, b, g0, cs, nx, ny, cell_start, cell_items, cmin = st
     P = lo.shape[0]
     best = pad
     if not pad < np.inf or nx == 0:
         for i in range(P):
             best = _consider(px, py, best, i, lo, hi, a, b, first, count)
         return best
-    q = stamp[P] + 1
-    stamp[P] = q
     c0 = max(int(math.floor((px - pad - g0[0]) / cs)), 0)
     c1 = min(int(math.floor((px + pad - g0[0]) / cs)), nx - 1)
     r0 = max(int(math.floor((py - pad - g0[1]) / cs)), 0)
@@ -222,9 +223,8 @@ def sd_point(px, py, pad, st):
             cell = r * nx + c
             for e in range(cell_start[cell], cell_start[cell + 1]):
                 i = cell_items[e]
-                if stamp[i] == q:
-                    continue
-                stamp[i] = q
+                if c != max(cmin[i, 0], c0) or r != max(cmin[i, 1], r0):
+                    continue          # looked at in an earlier cell of the square
                 best = _consider(px, py, best, i, lo, hi, a, b, first, count)
     return best
 
@@ -252,13 +252,13 @@ class StaticIndex:
         self.first = np.concatenate([[0], np.cumsum(self.count)[:-1]]).astype(np.int64) if P else np.zeros(0, np.int64)
         self.a = np.vstack([p.edges[0] for p in statics]) if P else np.zeros((0, 2))
         self.b = np.vstack([p.edges[1] for p in statics]) if P else np.zeros((0, 2))
-        self.stamp = np.zeros(P + 1, np.int64)      # the last slot: the visit counter
         if P:
             g0, g1 = self.lo.min(axis=0), self.hi.max(axis=0)
             ext = np.maximum(g1 - g0, 1e-9)
             cs = max(math.sqrt(float(ext[0] * ext[1]) / P), float(ext.max()) / 1024.0, 1e-6)
             nx, ny = int(ext[0] // cs) + 1, int(ext[1] // cs) + 1
-            c0 = np.floor((self.lo - g0) / cs).astype(np.int64)
+            # the cells each box meets, within the grid (a first cell past the last, by rounding, is the last)
+            c0 = np.minimum(np.floor((self.lo - g0) / cs).astype(np.int64), [nx - 1, ny - 1])
             c1 = np.minimum(np.floor((self.hi - g0) / cs).astype(np.int64), [nx - 1, ny - 1])
             cells, items = [], []
             for i in range(P):
@@ -270,15 +270,20 @@ class StaticIndex:
             self.cell_items = item[order]
             self.cell_start = np.searchsorted(cell[order], np.arange(nx * ny + 1)).astype(np.int64)
             self.g0, self.cs, self.nx, self.ny = g0.astype(float), float(cs), nx, ny
+            self.cmin = c0
         else:
             self.cell_items, self.cell_start = np.zeros(0, np.int64), np.zeros(1, np.int64)
             self.g0, self.cs, self.nx, self.ny = np.zeros(2), 1.0, 0, 0
+            self.cmin = np.zeros((0, 2), np.int64)
+        for x in (self.lo, self.hi, self.count, self.first, self.a, self.b, self.g0, self.cell_items, self.cell_start,
+                  self.cmin):
+            x.setflags(write=False)     # shared by world models and threads: no kernel may write it
 
     @property
     def arrays(self) -> tuple:
         """The tuple the kernels take (:func:`sd_point`)."""
         return (self.lo, self.hi, self.first, self.count, self.a, self.b, self.g0, self.cs, self.nx, self.ny,
-                self.cell_start, self.cell_items, self.stamp)
+                self.cell_start, self.cell_items, self.cmin)
 
     def query(self, points: np.ndarray, pad: float = math.inf) -> np.ndarray:
         return sd_query(np.ascontiguousarray(points, float).reshape(-1, 2), float(pad), self.arrays)

@@ -306,3 +306,49 @@ def test_borrowed_arrays_leave_the_callers_references_and_data_alone():
     for _ in range(5):
         assert calls() == first
     assert [sys.getrefcount(x) for x in arrays] == counts
+
+
+def test_borrowed_nulls_every_meminfo_and_refuses_what_it_cannot_borrow():
+    """``safety._kernel.borrowed`` gives every array of what it takes - an array, a read-only one, a
+    tuple of arrays and numbers, a nested tuple, a named tuple - a null meminfo (so the engine counts no
+    references on it), leaves the originals' meminfos alone, and refuses at compile time anything it
+    cannot borrow (a list passed through unchanged would be released once too often)."""
+    from collections import namedtuple
+
+    import pytest
+    from numba import njit
+    from numba.core import types
+    from numba.core.errors import TypingError
+    from numba.extending import intrinsic
+    from safety._kernel import borrowed
+
+    @intrinsic
+    def meminfo_of(typingctx, a):        # the array's meminfo pointer as an integer (0: none)
+        def codegen(context, builder, sig, args):
+            ary = context.make_array(sig.args[0])(context, builder, value=args[0])
+            return builder.ptrtoint(ary.meminfo, context.get_value_type(types.intp))
+        return types.intp(a), codegen
+
+    Pair = namedtuple("Pair", "left right")
+
+    @njit(cache=False)
+    def pointers(a, c, pair):
+        x, (y, k, (z, flag)), p = borrowed((a, (c, 3, (a[1:], True)), pair))
+        return (meminfo_of(x), meminfo_of(y), meminfo_of(z), meminfo_of(p.left), meminfo_of(p.right),
+                meminfo_of(a), meminfo_of(c), k + flag, x[2] + y[1, 1] + z[0] + p.right[0])
+
+    a = np.arange(6.0)
+    c = np.arange(4.0).reshape(2, 2)
+    c.setflags(write=False)
+    got = pointers(a, c, Pair(a, np.array([5.0])))
+    assert got[:5] == (0, 0, 0, 0, 0)
+    assert got[5] != 0 and got[6] != 0           # the originals keep theirs: the test can tell
+    assert got[7:] == (4, 2.0 + 3.0 + 1.0 + 5.0)
+
+    @njit(cache=False)
+    def a_list(xs):
+        return borrowed(xs)[0]
+
+    with pytest.raises(TypingError, match="borrowed takes"):
+        a_list([1.0, 2.0])
+

@@ -417,3 +417,28 @@ def test_overlapping_polygons_give_the_least_signed_distance():
         for pad in (None, 0.5, 3.0):
             got = statics_clearance(order, pts, pad)
             assert np.array_equal(got, want if pad is None else np.minimum(want, pad))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-20, 20), st.floats(-20, 20), st.floats(0.05, 6.0), st.floats(0.05, 6.0)),
+                min_size=1, max_size=40),
+       st.lists(st.tuples(st.floats(-30, 30), st.floats(-30, 30)), min_size=1, max_size=30),
+       st.sampled_from([0.01, 0.3, 1.0, 4.0, 50.0]))
+def test_the_grid_broad_phase_is_exact_below_its_pad_and_writes_nothing(boxes, pts, pad):
+    """The index's cells (many polygons, each listed in every cell its box meets, most in several):
+    below ``pad`` the least signed distance over the polygons exactly, ``pad`` elsewhere - each polygon
+    looked at once, in the first cell of the square that lists it - and the index is read-only and
+    unchanged by queries (world models and threads share it: a query that wrote scratch into it, as
+    a visit counter did, let one thread skip a polygon another had marked)."""
+    from safety.static import StaticIndex, signed_distances
+    polys = tuple(S.StaticPolygon([[x, y], [x + w, y], [x + w, y + h], [x, y + h]]) for x, y, w, h in boxes)
+    index = StaticIndex(polys)
+    arrays = [x for x in index.arrays if isinstance(x, np.ndarray)]
+    assert arrays and all(not x.flags.writeable for x in arrays)
+    before = [x.copy() for x in arrays]
+    P = np.array(pts, float)
+    want = np.min([signed_distances(P, *p.edges) for p in polys], axis=0)
+    for _ in range(2):
+        assert np.array_equal(index.query(P, pad), np.minimum(want, pad))
+        assert np.array_equal(index.query(P), want)
+    assert all(np.array_equal(x, y) for x, y in zip(arrays, before))
