@@ -203,10 +203,10 @@ def sd_point(px, py, pad, st):
     ``pad``; with ``pad = inf`` all of them. A polygon listed in several of those cells is looked at
     in the first of them in the scan's order (rows, then columns): the cell of column
     ``max(its first column, the square's)`` and row ``max(its first row, the square's)``, where its
-    box's cells and the square's first meet. Nothing is written, so threads may share the index. Either way a polygon whose box does not hold ``p`` and is
-    no nearer than the best value so far is skipped (outside its box, its signed distance is at least
-    its box distance; inside, it may be negative - overlapping polygons - so it is evaluated), so
-    every value below ``pad`` is exact."""
+    box's cells and the square's first meet. Nothing is written, so threads may share the index.
+    Either way a polygon whose box does not hold ``p`` and is no nearer than the best value so far is
+    skipped (outside its box, its signed distance is at least its box distance; inside, it may be
+    negative - overlapping polygons - so it is evaluated), so every value below ``pad`` is exact."""
     lo, hi, first, count, a, b, g0, cs, nx, ny, cell_start, cell_items, cmin = st
     P = lo.shape[0]
     best = pad

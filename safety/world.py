@@ -865,10 +865,9 @@ def _motion(world: "WorldModel", scalars: list | None = None) -> tuple | None:
             w = o.speed  # type: ignore[attr-defined]     # its speed_bound
         else:
             return None
-        if scalars is not None:      # rest_radius: the radius without growth, else the cap (inf: none)
-            r, mr, g = o.radius, o.max_radius, o.growth
-            scalars.append((w, r, float(g), inf if mr is None else mr - r, tail,
-                            r if g == 0.0 else (inf if mr is None else mr)))
+        if scalars is not None:
+            r, mr = o.radius, o.max_radius
+            scalars.append((w, r, float(o.growth), inf if mr is None else mr - r, tail, o.rest_radius))
     kind = np.array(kinds, np.int64)
     count = np.array(counts, np.int64)
     par = np.fromiter(itertools.chain.from_iterable(rows), float, 5 * N).reshape(N, 5)
