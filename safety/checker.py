@@ -483,10 +483,8 @@ class ICSChecker:
         kd = c.get("kernel")
         if kd is not None and grid is not None and grid[0] >= periods:
             # prepared (by _prepare_fresh, or before): the frame's w, R and R_rest from the cache
-            out = (grid[2], _speeds_from(world, at * self.robot.dt) if at else grid[3], self.robot.radius + grid[4],
-                   grid[5], self._rest_radii(world)) + kd
-            c[key] = (grid[0], out)
-            return out
+            return self._compiled_out(world, key, at, grid, grid[3], self.robot.radius + grid[4],
+                                      self._rest_radii(world), kd)
         frame = self._frame(world, periods)
         pack = frame.pack
         if pack is None and world.obstacles:
@@ -512,8 +510,13 @@ class ICSChecker:
             kd = self._kernel_data(world, trace)
             world._cache["kernel"] = kd
         grid = world._cache[("grid", self.robot.dt, self.substeps)]
-        out = (grid[2], _speeds_from(world, at * self.robot.dt) if at else frame.w, frame.R, grid[5],
-               frame.R_rest) + kd
+        return self._compiled_out(world, key, at, grid, frame.w, frame.R, frame.R_rest, kd)
+
+    def _compiled_out(self, world: WorldModel, key: tuple, at: int, grid: tuple, w: np.ndarray, R: np.ndarray,
+                      R_rest: np.ndarray, kd: tuple) -> tuple:
+        """:meth:`_compiled_world`'s tuple from the model's grid, its speed bounds ``w`` from 0 (those
+        from ``at dt`` on when ``at``), radii ``R`` and rest radii, and the kernel data; cached as ``key``."""
+        out = (grid[2], _speeds_from(world, at * self.robot.dt) if at else w, R, grid[5], R_rest) + kd
         world._cache[key] = (grid[0], out)
         return out
 
